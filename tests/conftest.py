@@ -1,0 +1,3 @@
+"""Loads the hypothesis profile (tests/budget.py) before any test module."""
+
+import budget  # noqa: F401  (registers and loads the profile)
