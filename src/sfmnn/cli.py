@@ -2,7 +2,9 @@
 
 import argparse
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from sfmnn import __version__
@@ -26,13 +28,13 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _progress(args, total: int, desc: str, unit: str = "run"):
+def _progress(args, total: int, desc: str, unit: str = "run", initial: int = 0):
     """A tqdm bar on stderr when stdout is a terminal and --quiet is not given; returns (update, close)."""
     if args.quiet or not sys.stdout.isatty():
         return (lambda k=1: None), (lambda: None)
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False)
+    bar = tqdm(total=total, initial=initial, desc=desc, unit=unit, file=sys.stderr, leave=False)
     return bar.update, bar.close
 
 
@@ -80,15 +82,18 @@ def cmd_plot(args) -> None:
 def cmd_train(args) -> None:
     from sfmnn.io import check_writable
     from sfmnn.model import save_model
-    from sfmnn.train import TrainConfig, train
+    from sfmnn.train import TrainConfig, checkpoint_epoch, train
 
     cfg = TrainConfig(net=args.net, wall_form=args.wall_form, epochs=args.epochs, batch=args.batch, lr=args.lr,
                       seed=args.seed, target=args.target, noise=args.noise)
     check_writable(args.out)
     checkpoint = args.checkpoint or args.out.with_name(args.out.name + ".checkpoint")
+    if len({p.resolve() for p in (args.data, args.out, checkpoint)}) < 3:
+        raise InputError(f"--data {args.data}, --out {args.out} and --checkpoint {checkpoint} must be three different files")
     if checkpoint.exists() and not args.resume:
         raise InputError(f"checkpoint {checkpoint} exists from an interrupted run: pass --resume to continue it, or delete it")
-    update, close = _progress(args, cfg.epochs, f"train {args.net}", unit="epoch")
+    done = checkpoint_epoch(checkpoint) if args.resume else 0
+    update, close = _progress(args, cfg.epochs, f"train {args.net}", unit="epoch", initial=done)
     try:
         result = train(args.data, cfg, checkpoint=checkpoint, resume=args.resume, progress=lambda report: update(1))
     finally:
@@ -119,7 +124,8 @@ def _readout_text(info: dict) -> str:
     curve = r["curve"]
     lines.append("v_d by observed speed: " + ", ".join(f"{s:.1f}->{v:.2f}" for s, v in zip(curve["speed"][::3], curve["v_d"][::3])) + " m/s")
     m = info["metrics"]
-    lines.append(f"train MSE {m['train_mse']:.3g}, validation MSE {m['val_mse']:.3g} {m['units']} (paper: {m['paper_train_mse']:.3g})")
+    if all(isinstance(m.get(k), (int, float)) for k in ("train_mse", "val_mse", "paper_train_mse")):  # none if saved by hand
+        lines.append(f"train MSE {m['train_mse']:.3g}, validation MSE {m['val_mse']:.3g} {m.get('units', '')} (paper: {m['paper_train_mse']:.3g})")
     return "\n".join(lines)
 
 
@@ -362,8 +368,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum, frame):
+    """SIGTERM unwinds like Ctrl-C, so atomic writes remove their temporary file."""
+    raise KeyboardInterrupt
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
     try:
         args.func(args)
     except SfmnnError as exc:
@@ -372,6 +385,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"sfmnn {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
     return 0
 
 

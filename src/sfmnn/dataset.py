@@ -26,6 +26,7 @@ VERSION = 1
 TRAIN, VAL = 0, 1
 _RUN_ARRAYS = ("positions", "velocities", "f_o", "f_w", "a_o", "a_w")
 _PER_RUN = ("m", "tau", "v_d")
+_WALL = ("A", "B", "r", "k1", "k2")  # physics.WallParams, as recorded in the simulation config
 
 
 @dataclass
@@ -110,6 +111,7 @@ def load_dataset(path) -> Dataset:
     S, T = pos.shape[:2]
     arrays = {k: io.require(path, t, k, (S, T, 2), np.float32) for k in _RUN_ARRAYS}
     per_run = {k: io.require(path, t, k, (S,), np.float32) for k in _PER_RUN}
+    ends = {k: io.require(path, t, k, (S, 2), np.float32) for k in ("start", "goal")}
     length = io.require(path, t, "length", (S,), np.int32)
     if S and (length.min() < 1 or length.max() > T):
         raise DataFileError(path, f"run lengths must lie in 1..{T}")
@@ -119,15 +121,27 @@ def load_dataset(path) -> Dataset:
         walls = io.require(path, t, "walls", (None, 2, 2), np.float32).astype(np.float64)
         scene = Scene(sc["name"], walls, areas, tuple(sc["starts"]), tuple(sc["goals"]), dict(sc["size"]))
         dt = float(meta["dt"])
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise DataFileError(path, f"metadata is incomplete ({exc})") from None
+    indices = scene.starts + scene.goals
+    if not all(len(a.lo) == len(a.hi) == 2 and all(map(io.is_number, a.lo + a.hi)) for a in areas) or not all(
+            isinstance(k, int) and not isinstance(k, bool) and 0 <= k < len(areas) for k in indices):
+        raise DataFileError(path, "metadata 'scene' has malformed areas (lo, hi: 2 numbers), starts or goals (area indices)")
+    if not (np.isfinite(dt) and dt > 0):
+        raise DataFileError(path, f"dt must be a finite number > 0 s, got {dt}")
+    config = meta.get("config", {})
+    wall = config.get("wall", {}) if isinstance(config, dict) else None
+    if not (isinstance(wall, dict) and set(wall) <= set(_WALL) and all(io.is_number(v) and v >= 0 for v in wall.values())):
+        raise DataFileError(path, f"metadata 'config' should be a dict whose 'wall' maps {', '.join(_WALL)} to numbers >= 0")
+    inside = np.arange(T) < length[:, None]  # (S, T): the samples of each run, NaN after them
+    for name, a in {**arrays, **per_run, **ends, "walls": walls}.items():
+        if not np.isfinite(a[inside] if name in arrays else a).all():
+            raise DataFileError(path, f"tensor {name!r} holds NaN or inf")
     return Dataset(
-        scene=scene, **arrays, **per_run,
-        start=io.require(path, t, "start", (S, 2), np.float32),
-        goal=io.require(path, t, "goal", (S, 2), np.float32),
+        scene=scene, **arrays, **per_run, **ends,
         goal_area=io.require(path, t, "goal_area", (S,), np.int32),
         length=length,
         reached=io.require(path, t, "reached", (S,), bool),
         split=io.require(path, t, "split", (S,), np.int8),
-        dt=dt, seed=meta.get("seed"), config=meta.get("config", {}),
+        dt=dt, seed=meta.get("seed"), config=config,
     )

@@ -18,3 +18,8 @@ class DataFileError(SfmnnError):
         self.path = str(path)
         self.line = line
         self.problem = problem
+
+
+def clip(text: str, limit: int = 60) -> str:
+    """text cut to its first `limit` characters, for echoing user input in a one-line message."""
+    return text if len(text) <= limit else text[:limit] + "..."

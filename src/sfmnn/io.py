@@ -34,7 +34,9 @@ def tensors_digest(tensors: dict[str, np.ndarray]) -> str:
 def atomic_write(path, data: bytes) -> Path:
     """Write bytes to path through a temporary file in the same folder and a rename.
 
-    Either the complete new file is there afterwards or the old state is left untouched.
+    Either the complete new file is there afterwards or the old state is left untouched. Only a process killed
+    outright (SIGKILL, power loss) can leave the hidden temporary `.NAME.tmp-PID` behind, which no loader takes
+    for NAME; an exception, Ctrl-C or SIGTERM (see cli.main) removes it.
     """
     path = check_writable(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
@@ -98,13 +100,13 @@ def load(path, kind: str, version: int) -> tuple[dict[str, np.ndarray], dict]:
     try:
         st_header = json.loads(blob[8 : 8 + n])
         header = json.loads(st_header["__metadata__"][HEADER_KEY])
-    except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError, RecursionError):  # RecursionError: nested too deep
         raise DataFileError(path, f"not an sfmnn {kind} file (no sfmnn metadata)") from None
     if not isinstance(header, dict) or header.get("kind") != kind:
         found = header.get("kind") if isinstance(header, dict) else None
         raise DataFileError(path, f"is an sfmnn {found!r} file, not a {kind}")
     got = header.get("version")
-    if not isinstance(got, int) or got < 1:
+    if not isinstance(got, int) or isinstance(got, bool) or got < 1:
         raise DataFileError(path, f"bad format version {got!r}")
     if got > version:
         raise DataFileError(path, f"{kind} format version {got} is newer than this sfmnn reads ({version}); upgrade sfmnn")
@@ -117,6 +119,11 @@ def load(path, kind: str, version: int) -> tuple[dict[str, np.ndarray], dict]:
     if tensors_digest(tensors) != header.get("sha256"):
         raise DataFileError(path, "tensor data does not match its checksum (file changed or damaged)")
     return tensors, header["meta"]
+
+
+def is_number(value) -> bool:
+    """A JSON number (int or float, not a bool) that fits a float64 comfortably (|value| < 1e300)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and abs(value) < 1e300
 
 
 def require(path, tensors: dict, name: str, shape: tuple, dtype=None) -> np.ndarray:

@@ -92,6 +92,30 @@ def save_model(path, model: Model | TrainResult) -> Path:
     return io.save(path, tensors, KIND, VERSION, meta)
 
 
+def _check_numbers(path, context: dict, metrics: dict, target: str) -> None:
+    """What the predictor, the read-out and `sfmnn inspect` take from the metadata: context dt > 0, mass_ref > 0
+    (may be absent for an accel target), typical_speed > 0 if given, simulated ranges (numbers, [low, high] or
+    null); metrics: any MSEs >= 0, units a text."""
+
+    def number(part, where, name, least, optional=True):
+        v = where.get(name)
+        if not ((optional and v is None) or (io.is_number(v) and (v > 0 if least == "> 0" else v >= 0))):
+            raise DataFileError(path, f"model {part} {name!r} must be a number {least}, got {repr(v)[:40]}")
+
+    number("context", context, "dt", "> 0", optional=False)
+    number("context", context, "mass_ref", "> 0", optional=target != "force")
+    number("context", context, "typical_speed", "> 0")
+    for name in ("train_mse", "val_mse", "paper_train_mse"):
+        number("metrics", metrics, name, ">= 0")
+    sim = context.get("simulated")
+    ranges = sim.values() if isinstance(sim, dict) else ()
+    if not (sim is None or isinstance(sim, dict)) or not all(
+            v is None or io.is_number(v) or (isinstance(v, list) and len(v) == 2 and all(map(io.is_number, v))) for v in ranges):
+        raise DataFileError(path, "model context 'simulated' must map names to numbers, [low, high] or null")
+    if not isinstance(metrics.get("units", ""), str):
+        raise DataFileError(path, "model metrics 'units' must be a text")
+
+
 def _field(path, meta: dict, name: str, kind: type):
     if name not in meta:
         raise DataFileError(path, f"model metadata lacks {name!r}")
@@ -106,13 +130,19 @@ def load_model(path, expect: NetSpec | str | None = None) -> Model:
     Raises DataFileError naming the file and the problem.
     """
     tensors, meta = io.load(path, KIND, VERSION)
-    if meta.get("meta_sha256") != _meta_digest(meta, io.tensors_digest(tensors)):
+    try:
+        digest = _meta_digest(meta, io.tensors_digest(tensors))
+    except (ValueError, RecursionError):  # NaN or inf, which save_model never writes; or nested too deep
+        digest = None
+    if digest is None or meta.get("meta_sha256") != digest:
         raise DataFileError(path, "metadata does not match its checksum (file changed or damaged)")
     try:
         spec = NetSpec(_field(path, meta, "net", str), _field(path, meta, "wall_form", str))
         config = TrainConfig.from_dict(_field(path, meta, "config", dict))
     except InputError as exc:
         raise DataFileError(path, str(exc)) from None
+    except (TypeError, ValueError) as exc:  # a field of the wrong type
+        raise DataFileError(path, f"training config is invalid ({exc})") from None
     if config.spec != spec:
         raise DataFileError(path, f"holds a {spec.kind} but its training config says {config.net} ({config.wall_form} walls)")
     if expect is not None:
@@ -135,14 +165,15 @@ def load_model(path, expect: NetSpec | str | None = None) -> Model:
     context = _field(path, meta, "context", dict)
     hist = _field(path, meta, "history", dict)
     try:
-        history = History(np.asarray(hist["train_mse"], np.float32), np.asarray(hist["val_mse"], np.float32))
-        dt = float(context["dt"])
-    except (KeyError, TypeError, ValueError) as exc:
+        losses = [np.asarray(hist[k], np.float64) for k in ("train_mse", "val_mse")]
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise DataFileError(path, f"model metadata is incomplete ({exc})") from None
-    if history.train_mse.shape != (config.epochs,) or history.val_mse.shape != (config.epochs,):
+    if any(a.shape != (config.epochs,) for a in losses):
         raise DataFileError(path, f"history does not cover the {config.epochs} epochs of its config")
-    if not dt > 0:
-        raise DataFileError(path, f"context dt must be > 0 s, got {dt}")
+    if not all((np.abs(a) <= np.finfo(np.float32).max).all() for a in losses):  # False for NaN too
+        raise DataFileError(path, "history holds values that are not finite float32 numbers")
+    history = History(*(a.astype(np.float32) for a in losses))
+    _check_numbers(path, context, metrics, config.target)
     version = _field(path, meta, "package_version", str)
     return Model(spec, {k: tensors[k] for k in want_shapes}, config, history, metrics, context, version)
 

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from sfmnn import io
-from sfmnn.errors import DataFileError, InputError
+from sfmnn.errors import DataFileError, InputError, clip
 from sfmnn.predictor import Prediction
 
 FRAME_SECONDS = 0.04  # s per frame id: ETH/UCY's 10 frame ids = 0.4 s
@@ -63,20 +63,30 @@ class Histories:
 
 def _text(path: Path) -> str:
     try:
-        return path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8-sig")  # a byte-order mark (as Excel writes) is dropped
     except FileNotFoundError:
         raise DataFileError(path, "no such file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise DataFileError(path, f"cannot read ({type(exc).__name__}: {exc})") from None
 
 
+def _fields(path, line: int, text: str) -> list[str]:
+    """One CSV line's fields; each line is parsed alone, so a stray quote cannot swallow the next lines."""
+    if "\x00" in text:  # numpy strings would drop it from an id
+        raise DataFileError(path, "NUL character (not a text file?)", line)
+    try:
+        return next(csv.reader([text]))
+    except csv.Error as exc:
+        raise DataFileError(path, f"not a CSV line ({exc})", line) from None
+
+
 def _number(path, line: int, name: str, value: str) -> float:
     try:
         v = float(value)
     except ValueError:
-        raise DataFileError(path, f"{name} {value.strip()!r} is not a number", line) from None
+        raise DataFileError(path, f"{name} {clip(value.strip())!r} is not a number", line) from None
     if not np.isfinite(v):
-        raise DataFileError(path, f"{name} must be finite, got {value.strip()!r}", line)
+        raise DataFileError(path, f"{name} must be finite, got {clip(value.strip())!r}", line)
     return v
 
 
@@ -85,22 +95,23 @@ def read_csv(path: str | PathLike, *, frame_seconds: float = FRAME_SECONDS, hist
     """Read histories from a CSV file with a header (see the module docstring)."""
     path = Path(path)
     _check_options(frame_seconds, history, last, until)
-    rows = [(n, line) for n, line in enumerate(_text(path).splitlines(), start=1)
+    rows = [(n, line) for n, line in enumerate(_text(path).split("\n"), start=1)  # read_text ends lines with "\n"
             if line.strip() and not line.lstrip().startswith("#")]
     if not rows:
         raise DataFileError(path, "empty file (a header line id,t,x,y or id,frame,x,y is required)")
     head_line, head = rows[0]
-    header = [h.strip().lower() for h in next(csv.reader([head]))]
+    header = [h.strip().lower() for h in _fields(path, head_line, head)]
     missing = [c for c in ("id", "x", "y") if c not in header]
     has_t, has_frame = "t" in header, "frame" in header
     if missing or not (has_t or has_frame):
         need = missing + ([] if has_t or has_frame else ["t or frame"])
-        raise DataFileError(path, f"header lacks column(s) {', '.join(need)} (found {','.join(header)})", head_line)
+        raise DataFileError(path, f"header lacks column(s) {', '.join(need)} (found {clip(','.join(header))!r})", head_line)
     if has_t and has_frame:
         raise DataFileError(path, "header has both t and frame: keep one time column", head_line)
     col = {name: header.index(name) for name in ("id", "x", "y", "t" if has_t else "frame")}
     ids, t, x, y, lines = [], [], [], [], []
-    for (n, _), fields in zip(rows[1:], csv.reader([r for _, r in rows[1:]])):
+    for n, text in rows[1:]:
+        fields = _fields(path, n, text)
         if len(fields) != len(header):
             raise DataFileError(path, f"expected {len(header)} fields as in the header, found {len(fields)}", n)
         pid = fields[col["id"]].strip()
@@ -111,7 +122,7 @@ def read_csv(path: str | PathLike, *, frame_seconds: float = FRAME_SECONDS, hist
         else:
             frame = _number(path, n, "frame", fields[col["frame"]])
             if frame != round(frame):
-                raise DataFileError(path, f"frame {fields[col['frame']].strip()!r} is not a whole number", n)
+                raise DataFileError(path, f"frame {clip(fields[col['frame']].strip())!r} is not a whole number", n)
             time = frame * frame_seconds
         ids.append(pid)
         t.append(time)
@@ -167,7 +178,7 @@ def _group(path, ids, t, xy, lines, history, last, until) -> Histories:
         i = int(np.argmax(same))
         a, b = sorted((int(lines[i]), int(lines[i + 1])))
         who = uniq[np.argsort(first)][ped[i]]
-        raise DataFileError(path, f"pedestrian {who} has two samples at t = {t[i]:g} s (first on line {a})", b)
+        raise DataFileError(path, f"pedestrian {clip(str(who))!r} has two samples at t = {t[i]:g} s (first on line {a})", b)
     n = len(uniq)
     end = np.searchsorted(ped, np.arange(n), side="right")  # one past each pedestrian's last row
     t_last = t[end - 1]

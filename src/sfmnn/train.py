@@ -242,8 +242,10 @@ def _load_checkpoint(path, cfg: TrainConfig, digest: str, params, opt_state):
         epoch = int(meta["epoch"])
     except (KeyError, TypeError, ValueError) as exc:
         raise DataFileError(path, f"checkpoint metadata is incomplete ({exc})") from None
-    if asdict(saved) | {"epochs": 0} != asdict(cfg) | {"epochs": 0}:
-        raise InputError(f"checkpoint {path} belongs to another training config; delete it or choose another path")
+    was, now = asdict(saved), asdict(cfg)
+    differ = ", ".join(f"{k} {was[k]!r} there, {v!r} here" for k, v in now.items() if k != "epochs" and was[k] != v)
+    if differ:
+        raise InputError(f"checkpoint {path} belongs to another training config ({differ}); delete it or choose another path")
     if meta.get("data_digest") != digest:
         raise InputError(f"checkpoint {path} was trained on other data; delete it or choose another path")
     if epoch > cfg.epochs:
@@ -262,6 +264,17 @@ def _load_checkpoint(path, cfg: TrainConfig, digest: str, params, opt_state):
         raise DataFileError(path, f"history does not cover its {epoch} epochs")
     opt_state = jax.tree_util.tree_unflatten(tree, [jnp.asarray(s) for s in saved_leaves])
     return params, opt_state, list(hist[0]), list(hist[1])
+
+
+def checkpoint_epoch(path) -> int:
+    """How many epochs the checkpoint file at path holds (0 if there is none); DataFileError if damaged."""
+    if not Path(path).exists():
+        return 0
+    _, meta = io.load(path, CHECKPOINT_KIND, CHECKPOINT_VERSION)
+    epoch = meta.get("epoch")
+    if not isinstance(epoch, int) or epoch < 0:
+        raise DataFileError(path, f"checkpoint metadata is incomplete (epoch {epoch!r})")
+    return epoch
 
 
 def initial_params(config: TrainConfig, init_mass: float = 1.0) -> Params:

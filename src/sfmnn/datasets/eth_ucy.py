@@ -19,7 +19,7 @@ from typing import Literal
 
 import numpy as np
 
-from sfmnn.errors import DataFileError, InputError
+from sfmnn.errors import DataFileError, InputError, clip
 
 SCENES = ("eth", "hotel", "univ", "zara1", "zara2")
 SPLITS = ("train", "val", "test")
@@ -32,6 +32,7 @@ Protocol = Literal["schoeller", "sgan"]
 MIN_FUTURE_STEPS = {"schoeller": 2, "sgan": FUTURE_STEPS}  # fewest future steps a window keeps
 
 BENCHMARK_COLUMNS = ("frame", "ped", "x", "y")
+MAX_ID = 2.0**53  # largest frame or pedestrian id: every whole number up to it is exact in a float
 OBSMAT_COLUMNS = ("frame", "ped", "pos_x", "pos_z", "pos_y", "v_x", "v_z", "v_y")
 
 
@@ -78,7 +79,7 @@ def _parse(path: str | Path, columns: tuple[str, ...]) -> tuple[Path, np.ndarray
     except (OSError, UnicodeDecodeError) as err:
         raise DataFileError(path, f"cannot read file ({err.__class__.__name__}: {err})") from None
     values, lines = [], []
-    for number, line in enumerate(text.splitlines(), start=1):
+    for number, line in enumerate(text.split("\n"), start=1):  # read_text made every line end "\n"
         fields = line.split()
         if not fields:
             continue
@@ -88,7 +89,7 @@ def _parse(path: str | Path, columns: tuple[str, ...]) -> tuple[Path, np.ndarray
         try:
             row = [float(field) for field in fields]
         except ValueError:
-            raise DataFileError(path, f"non-numeric value in {line.strip()!r}", number) from None
+            raise DataFileError(path, f"non-numeric value in {clip(line.strip())!r}", number) from None
         values.append(row)
         lines.append(number)
     if not values:
@@ -101,6 +102,9 @@ def _parse(path: str | Path, columns: tuple[str, ...]) -> tuple[Path, np.ndarray
         whole = table[:, columns.index(name)] == np.round(table[:, columns.index(name)])
         if not whole.all():
             raise DataFileError(path, f"{name} id is not a whole number", lines[int(np.argmin(whole))])
+        small = np.abs(table[:, columns.index(name)]) <= MAX_ID
+        if not small.all():
+            raise DataFileError(path, f"{name} id is too large (beyond 2**53)", lines[int(np.argmin(small))])
     keys = table[:, [columns.index("frame"), columns.index("ped")]]
     order = np.lexsort((np.arange(len(keys)), keys[:, 1], keys[:, 0]))
     repeated = np.all(keys[order[1:]] == keys[order[:-1]], axis=1)
