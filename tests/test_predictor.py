@@ -105,12 +105,21 @@ def test_net2_with_walls_same_as_the_rollout_itself():
 
 
 @pytest.mark.parametrize("walls", [False, True])
-def test_fast_goal_filter_equals_sfmnn_goals(walls):
+@pytest.mark.parametrize("history", ["full", "gaps", "one step after the warm-up"])
+@pytest.mark.parametrize("window", ["filtered", "observed"])
+def test_fast_goal_filter_equals_sfmnn_goals(walls, history, window):
+    # "full": the warm-up is the closed-form linear map; "gaps" (samples missing in the first
+    # second): it runs step by step; both must equal sfmnn.goals
+    from sfmnn.goals import GoalConfig
+
     m = random_model("net2", seed=3)
-    pred = Predictor(m)
+    pred = Predictor(m, goal_config=GoalConfig(window=window))
     rng = np.random.default_rng(1)
     scene = make_scene("cross")
-    pos = walk(6, T=30, heading=np.pi / 2, start=(0.0, -6.0)) + rng.normal(0, 0.03, (6, 30, 2))
+    T = 11 if history == "one step after the warm-up" else 30
+    pos = walk(6, T=T, heading=np.pi / 2, start=(0.0, -6.0)) + rng.normal(0, 0.03, (6, T, 2))
+    if history == "gaps":
+        pos[1, 3] = pos[4, 0] = pos[4, 7] = np.nan
     g = np.broadcast_to(scene.goal_points, (6, 4, 2))
     hist = P._prepare(pos, DT, None, DT, pred.goal_steps, pred.max_gap, pred.still_speed)
     w = scene.walls if walls else None
@@ -118,6 +127,24 @@ def test_fast_goal_filter_equals_sfmnn_goals(walls):
     ref = np.asarray(P._filter_probabilities(pred, hist, g, w, 8, engine="goals")).T[:6]
     assert not np.allclose(ref, 0.25)  # the filter did move the probabilities
     np.testing.assert_allclose(fast, ref, atol=2e-4)
+
+
+def test_warmup_map_equals_the_filter_run_step_by_step():
+    # the closed-form warm-up against _gpb1's own step-by-step warm-up: same probabilities
+    from sfmnn.goals import GoalConfig
+
+    m = random_model("net2", seed=3)
+    cfg = GoalConfig()
+    c = P._filter_consts(cfg, 3)
+    rng = np.random.default_rng(2)
+    obs = np.cumsum(rng.normal(0.1, 0.05, (20, 2, 8)), axis=0).astype(np.float32)
+    goal = rng.normal(0, 8, (8, 3, 2)).astype(np.float32)
+    p = {k: jnp.asarray(v) for k, v in m.params.items()}
+    args = (p, jnp.float32(1.0), obs, goal, None, None, c)
+    linear = np.asarray(P._gpb1(m.spec, True, True, *args))
+    stepwise = np.asarray(P._gpb1(m.spec, True, False, *args))
+    assert not np.allclose(stepwise, 1 / 3)
+    np.testing.assert_allclose(linear, stepwise, atol=1e-5)
 
 
 # ---------------------------------------------------------------------------------------------

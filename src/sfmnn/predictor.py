@@ -666,26 +666,53 @@ def _filter_probabilities(pred: Predictor, hist: _History, g: np.ndarray, walls,
         est = goals_mod.make_estimator(nav, goal, mode, cfg)
         return est.run(obs.transpose(2, 0, 1)).state.mu.T
     consts = pred._consts.get((cfg, k)) or pred._consts.setdefault((cfg, k), _filter_consts(cfg, k))
-    return _gpb1(pred.spec, cfg.window == "filtered", pred._params, pred._scale, obs,
+    warm_linear = G > WINDOW and not missing[:WINDOW].any()
+    if G == WINDOW + 1:  # one step after the warm-up: as a one-step scan XLA ran it 4x slower than two
+        obs = np.concatenate([obs, np.full((1, 2, b), np.nan, np.float32)])  # NaN: not observed
+    return _gpb1(pred.spec, cfg.window == "filtered", warm_linear, pred._params, pred._scale, obs,
                  goal if walls is None else None, nav if walls is not None else None,
                  plan if walls is not None else None, consts)
 
 
 def _filter_consts(cfg, k: int) -> dict:
-    """The filter's constants (goals.py's, in this module's layout)."""
+    """The filter's constants (goals.py's, in this module's layout), and the warm-up as a linear map."""
     from sfmnn.goals import default_transition
 
     dt = cfg.dt
     g = np.array([[dt * dt / 2], [dt]])
     q = g @ g.T  # per axis
+    window, position, velocity, cov = _warmup_map(cfg.obs_noise**2, cfg.warmup_accel_noise**2 * q, cfg.obs_noise**2,
+                                                  cfg.initial_speed**2, dt, cfg.window == "filtered")
     f32 = partial(jnp.asarray, dtype=jnp.float32)
     return {"q": f32(cfg.accel_noise**2 * q), "q_warm": f32(cfg.warmup_accel_noise**2 * q),
             "r": f32(cfg.obs_noise**2), "p0": f32([cfg.obs_noise**2, cfg.initial_speed**2]),
-            "T": f32(default_transition(k, cfg.switch)), "floor": f32(cfg.floor), "dt": f32(dt)}
+            "T": f32(default_transition(k, cfg.switch)), "floor": f32(cfg.floor), "dt": f32(dt),
+            "warm_window": f32(window), "warm_position": f32(position), "warm_velocity": f32(velocity),
+            "warm_cov": f32(cov)}
 
 
-@partial(jax.jit, static_argnames=("spec", "filtered"))
-def _gpb1(spec: NetSpec, filtered: bool, params, accel_scale, obs, goal, nav, plan, c):
+def _warmup_map(p0: float, q: np.ndarray, r: float, v0: float, dt: float, filtered: bool):
+    """The first 10 steps of the filter for a pedestrian observed at every one of them, as a linear
+    map of its 10 observations z (per axis): the Kalman gains of a linear filter do not depend on the
+    data. Returns window (10, 10) (the force model's window = window @ z: the filtered positions, or
+    the observations), position and velocity (10,) (the estimate after the 10th: p = position @ z)
+    and the covariance (pp, pv, vv) then, all float64; the same recursion as `_gpb1`'s warm_step."""
+    p, v = np.eye(WINDOW)[0], np.zeros(WINDOW)
+    pp, pv, vv = p0, 0.0, v0
+    rows = [p]
+    for t in range(1, WINDOW):
+        a, b, c = pp + 2 * dt * pv + dt * dt * vv + q[0, 0], pv + dt * vv + q[0, 1], vv + q[1, 1]
+        kp, kv = a / (a + r), b / (a + r)
+        nu = np.eye(WINDOW)[t] - (p + v * dt)
+        p, v = p + v * dt + kp * nu, v + kv * nu
+        pp, pv, vv = a - kp * a, b - kp * b, c - kv * b
+        rows.append(p)
+    window = np.stack(rows) if filtered else np.eye(WINDOW)
+    return window, p, v, np.array([pp, pv, vv])
+
+
+@partial(jax.jit, static_argnames=("spec", "filtered", "warm_linear"))
+def _gpb1(spec: NetSpec, filtered: bool, warm_linear: bool, params, accel_scale, obs, goal, nav, plan, c):
     """sfmnn.goals' GPB1 filter (goals._step: the same model) written per pedestrian component:
     every quantity is a (B,) array (the covariance as its 10 distinct entries).
 
@@ -697,6 +724,8 @@ def _gpb1(spec: NetSpec, filtered: bool, params, accel_scale, obs, goal, nav, pl
     about 3x fewer operations: XLA's CPU backend recomputes shared cheap subexpressions in every
     output's fused loop, so the step's cost is set by how much each output depends on.
     obs (G, 2, B) m; goal (B, K, 2) m in the same frame, or nav and plan (B, K) for walls.
+    warm_linear: every pedestrian is observed at each of the first 10 steps, so the warm-up is the
+    fixed linear map of `_warmup_map` (one small product instead of 10 filter steps).
     Returns the mode probabilities (K, B) after the last observation."""
     _, _, b = obs.shape
     k = c["T"].shape[0]
@@ -810,12 +839,21 @@ def _gpb1(spec: NetSpec, filtered: bool, params, accel_scale, obs, goal, nav, pl
         return jax.tree_util.tree_map(lambda n_, o: jnp.where(seen, n_, o), new, state), None
 
     zero = jnp.zeros((b,), jnp.float32)
-    state = ([zero] * 4, (zero,) * 3, [zero] * WINDOW, [zero] * WINDOW, [zero] * (WINDOW - 1), jnp.zeros((b,), jnp.int32))
-    state, _ = jax.lax.scan(warm_step, state, obs[:WINDOW])
     uniform = [jnp.full((b,), 1.0 / k, jnp.float32)] * k
     if obs.shape[0] <= WINDOW:
         return jnp.stack(uniform)
-    x, (pp, pv, vv), X, Y, D, count = state
+    if warm_linear:
+        X, Y = (list(c["warm_window"] @ obs[:WINDOW, ax]) for ax in range(2))
+        D = [_safe_len(X[i + 1] - X[i], Y[i + 1] - Y[i])[0] for i in range(WINDOW - 1)]
+        vx, vy = (c["warm_velocity"] @ obs[:WINDOW, ax] for ax in range(2))
+        px, py = (c["warm_position"] @ obs[:WINDOW, ax] for ax in range(2))
+        x = [px, py, vx, vy]
+        pp, pv, vv = (jnp.full((b,), c["warm_cov"][i]) for i in range(3))
+        count = jnp.full((b,), WINDOW, jnp.int32)
+    else:
+        state = ([zero] * 4, (zero,) * 3, [zero] * WINDOW, [zero] * WINDOW, [zero] * (WINDOW - 1), jnp.zeros((b,), jnp.int32))
+        state, _ = jax.lax.scan(warm_step, state, obs[:WINDOW])
+        x, (pp, pv, vv), X, Y, D, count = state
     P = {key: zero for key in pairs} | {(0, 0): pp, (1, 1): pp, (0, 2): pv, (1, 3): pv, (2, 2): vv, (3, 3): vv}
     state, _ = jax.lax.scan(step, (x, P, uniform, X, Y, D, count), obs[WINDOW:])
     return jnp.stack(state[2])
