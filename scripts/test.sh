@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Install with the test extras, then run the test suite.
+# Install with the test and export extras (the ONNX test needs onnxruntime), then run the test suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh test
+bash scripts/setup.sh test,export
 exec .venv/bin/python -m pytest "$@"

@@ -660,18 +660,17 @@ def _filter_probabilities(pred: Predictor, hist: _History, g: np.ndarray, walls,
         o, nav = pred._scene(walls)
         obs[:, :, :n] = (grid + (hist.origin - o)[None]).transpose(0, 2, 1)
         goal[:n] = g - o
-    plan = plan_goal(nav, jnp.asarray(goal))
     if engine == "goals":
         mode = goals_mod.net2_mode(pred.model)
         est = goals_mod.make_estimator(nav, goal, mode, cfg)
         return est.run(obs.transpose(2, 0, 1)).state.mu.T
+    plan = None if walls is None else plan_goal(nav, jnp.asarray(goal))  # open space: straight at the goals
     consts = pred._consts.get((cfg, k)) or pred._consts.setdefault((cfg, k), _filter_consts(cfg, k))
     warm_linear = G > WINDOW and not missing[:WINDOW].any()
     if G == WINDOW + 1:  # one step after the warm-up: as a one-step scan XLA ran it 4x slower than two
         obs = np.concatenate([obs, np.full((1, 2, b), np.nan, np.float32)])  # NaN: not observed
     return _gpb1(pred.spec, cfg.window == "filtered", warm_linear, pred._params, pred._scale, obs,
-                 goal if walls is None else None, nav if walls is not None else None,
-                 plan if walls is not None else None, consts)
+                 goal if walls is None else None, nav if walls is not None else None, plan, consts)
 
 
 def _filter_consts(cfg, k: int) -> dict:
