@@ -96,7 +96,12 @@ def test_net2_with_walls_same_as_the_rollout_itself():
     scene = make_scene("cross")
     nav = build_navigator(scene.walls)
     pos = walk(2, heading=np.pi / 2, start=(0.3, -7.0))
-    pred = Predictor(m).predict(pos, walls=scene.walls, goals=scene.goal_points)
+    predictor = Predictor(m)
+    pred = predictor.predict(pos, walls=scene.walls, goals=scene.goal_points)
+    # the predictor dropped the nodes outside the crossing (no goal is reachable from them), and
+    # still gives the full navigator's answer
+    used = min(n.nodes.shape[0] for _, n in predictor._navs.values())
+    assert 0 < used < nav.nodes.shape[0]
     K = len(scene.goal_points)
     for i in range(2):
         ref = np.asarray(rollout(m.spec, m.params, np.repeat(pos[i : i + 1], K, 0).astype(np.float32), nav=nav,

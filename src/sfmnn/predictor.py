@@ -58,7 +58,7 @@ from sfmnn.errors import InputError
 from sfmnn.features import STILL, WINDOW
 from sfmnn.geometry import EPS, wall_components
 from sfmnn.model import Model, load_model
-from sfmnn.navigation import build_navigator, desired_direction, plan_goal
+from sfmnn.navigation import Navigator, build_navigator, desired_direction, plan_goal
 from sfmnn.nets import NetSpec
 
 STATUS = ("ok", "padded", "still", "short", "empty", "stale")
@@ -66,7 +66,7 @@ OK, PADDED, STILL_, SHORT, EMPTY, STALE = range(len(STATUS))
 MIN_BUCKET = 8  # smallest padded number of pedestrians
 MAX_HORIZON = 60.0  # s: longer horizons are refused (each distinct one compiles a new loop)
 UNROLL = 8  # rollout steps per loop iteration (measured best of 1, 4, 8, 16, 48 on 2 cores)
-NAV_CACHE = 8  # navigators kept, one per distinct walls array
+NAV_CACHE = 8  # navigators kept: one per distinct walls array, one per set of nodes goals can use
 PRETRAINED = "pretrained"  # package folder of the shipped models: <name>.safetensors
 
 
@@ -514,8 +514,9 @@ class Predictor:
                               None if g is None else np.zeros((0, k, H, 2)), None if g is None else np.zeros((0, k)))
         b = _bucket(n)
         lag_steps = _lag_bucket(hist.lag, hist.status, self.dt)
-        launched = self._launch(hist, g, walls, b, steps + lag_steps)  # both computations run
-        mu = None if g is None else _filter_probabilities(self, hist, g, walls, b)  # asynchronously
+        scene = None if g is None or walls is None else self._plan(walls, g, b)
+        launched = self._launch(hist, g, scene, b, steps + lag_steps)
+        mu = None if g is None else _filter_probabilities(self, hist, g, walls, b, scene=scene)
         out = np.asarray(launched)  # (S, 2, B * M)
         m = 1 if g is None else g.shape[1]
         out = out.reshape(out.shape[0], 2, b, m)[:, :, :n]
@@ -586,9 +587,10 @@ class Predictor:
             self._navs.popitem(last=False)
         return entry
 
-    def _launch(self, hist: _History, g, walls, b: int, steps: int):
+    def _launch(self, hist: _History, g, scene, b: int, steps: int):
         """Dispatch the rollout of the padded batch; returns the (not yet finished) jax array
-        (B, M, steps, 2) m relative to each pedestrian's last position."""
+        (B, M, steps, 2) m relative to each pedestrian's last position. scene: `_plan`'s answer
+        for walls (None: open space)."""
         n = hist.origin.shape[0]
         window = np.zeros((b, WINDOW, 2), np.float32)
         window[:n] = hist.window
@@ -596,16 +598,37 @@ class Predictor:
             return _rollout(self.spec, self._params, window, None, None, None, None, self._scale, self._dt, steps, 1)
         k = g.shape[1]
         goal = np.zeros((b, k, 2), np.float32)
-        if walls is None:  # each pedestrian's own frame
+        if scene is None:  # each pedestrian's own frame
             goal[:n] = g - hist.origin[:, None]
             return _rollout(self.spec, self._params, window, goal, None, None, None, self._scale, self._dt, steps, k)
-        o, nav = self._scene(walls)
+        o, nav, plan = scene
         off = np.zeros((b, 2), np.float32)
         off[:n] = hist.origin - o
-        goal_scene = np.zeros((b, k, 2), np.float32)
-        goal_scene[:n] = g - o
-        plan = plan_goal(nav, jnp.asarray(goal_scene))
         return _rollout(self.spec, self._params, window, goal, off, nav, plan, self._scale, self._dt, steps, k)
+
+    def _plan(self, walls: np.ndarray, g: np.ndarray, b: int):
+        """(origin o (2,) float64, Navigator, GoalPlan (B, K)) for walls and goals g (N, K, 2) m in the
+        input's frame. The navigator keeps only the nodes from which some goal can be reached: the
+        others have no finite path cost to any of them, so dropping them changes no direction, and
+        queries over walls are as cheap as the scene's reachable part (cached per set of nodes)."""
+        o, nav = self._scene(walls)
+        n, k = g.shape[:2]
+        goal = np.zeros((b, k, 2), np.float32)
+        goal[:n] = g - o
+        plan = plan_goal(nav, jnp.asarray(goal))
+        if nav.nodes.shape[0] == 0:
+            return o, nav, plan
+        keep = np.isfinite(np.asarray(plan.via)[:n]).any(axis=(0, 1))
+        if keep.all():
+            return o, nav, plan
+        key = (walls.tobytes() + str(walls.shape).encode(), keep.tobytes())
+        if key not in self._navs:
+            i = np.flatnonzero(keep)
+            self._navs[key] = (o, Navigator(nav.walls, nav.nodes[i], nav.node_dist[i][:, i], nav.node_wall[i], nav.clearance))
+            if len(self._navs) > NAV_CACHE:
+                self._navs.popitem(last=False)
+        self._navs.move_to_end(key)
+        return *self._navs[key], plan._replace(via=plan.via[..., keep])
 
 
 def _lag_bucket(lag: np.ndarray, status: np.ndarray, dt: float) -> int:
@@ -631,13 +654,15 @@ def _read_out(rel: np.ndarray, lag: np.ndarray, dt: float, step: float, H: int) 
     return a + w * (c - a)
 
 
-def _filter_probabilities(pred: Predictor, hist: _History, g: np.ndarray, walls, b: int, engine: str = "fast"):
+def _filter_probabilities(pred: Predictor, hist: _History, g: np.ndarray, walls, b: int, engine: str = "fast",
+                          scene=None):
     """Goal probabilities (K, B) (a jax array, maybe still computing) after the GPB1 filter of
     sfmnn.goals has run over each pedestrian's resampled history (the grid; NaN = not observed)
     with Net2 as the mode model.
 
     engine "fast": `_gpb1`, the same equations in component form (about 30x faster for 1000
     pedestrians; tests/test_predictor.py checks it against sfmnn.goals); "goals": sfmnn.goals itself.
+    scene: `Predictor._plan`'s answer for these walls and goals, if already known.
     """
     from sfmnn import goals as goals_mod
 
@@ -657,14 +682,15 @@ def _filter_probabilities(pred: Predictor, hist: _History, g: np.ndarray, walls,
         obs[:, :, :n] = grid.transpose(0, 2, 1)
         goal[:n] = g - hist.origin[:, None]
     else:  # the navigator's frame
-        o, nav = pred._scene(walls)
+        o, nav, plan = scene or pred._plan(walls, g, b)
         obs[:, :, :n] = (grid + (hist.origin - o)[None]).transpose(0, 2, 1)
         goal[:n] = g - o
     if engine == "goals":
         mode = goals_mod.net2_mode(pred.model)
         est = goals_mod.make_estimator(nav, goal, mode, cfg)
         return est.run(obs.transpose(2, 0, 1)).state.mu.T
-    plan = None if walls is None else plan_goal(nav, jnp.asarray(goal))  # open space: straight at the goals
+    if walls is None:  # open space: straight at the goals
+        plan = None
     consts = pred._consts.get((cfg, k)) or pred._consts.setdefault((cfg, k), _filter_consts(cfg, k))
     warm_linear = G > WINDOW and not missing[:WINDOW].any()
     if G == WINDOW + 1:  # one step after the warm-up: as a one-step scan XLA ran it 4x slower than two
