@@ -71,6 +71,9 @@ def window_features(windows, e_d=None, walls=None) -> Features:
 
     e_d: (K, 2) goal direction, or None for Net1's estimate from the last step.
     walls: (W, 2, 2) m, or None for open space (W = 0).
+    Shapes are checked, values are not (this runs traced, inside the rollout and the goal filter):
+    a window that is not finite gives features that are not finite in its own row only, a wall
+    that is not finite in every row's d_w and n_w. array_samples and rollout reject such input.
     """
     windows = jnp.asarray(windows)
     if windows.ndim != 3 or windows.shape[1:] != (WINDOW, 2):
@@ -78,7 +81,11 @@ def window_features(windows, e_d=None, walls=None) -> Features:
     steps = windows[:, 1:] - windows[:, :-1]
     dp1 = steps[:, -1]
     e_d = motion_direction(dp1) if e_d is None else jnp.asarray(e_d, windows.dtype)
+    if e_d.shape != dp1.shape:
+        raise InputError(f"e_d must have shape {dp1.shape}, got {e_d.shape}")
     walls = jnp.zeros((0, 2, 2), windows.dtype) if walls is None else jnp.asarray(walls, windows.dtype)
+    if walls.ndim != 3 or walls.shape[1:] != (2, 2):
+        raise InputError(f"walls must have shape (W, 2, 2), got {walls.shape}")
     d_w, n_w = distances_normals(windows[:, -1], walls)
     return Features(dP=windows - windows[:, :1], D=_safe_norm(steps)[0], dp1=dp1, e_d=e_d, d_w=d_w, n_w=n_w)
 
@@ -124,10 +131,19 @@ def array_samples(
         goal = np.asarray(goal, dtype=np.float32)
         if goal.shape != (positions.shape[0], 2):
             raise InputError(f"goal must have shape ({positions.shape[0]}, 2), got {goal.shape}")
+        if not np.isfinite(goal).all():
+            raise InputError(f"the goal of run {int(np.argwhere(~np.isfinite(goal))[0, 0])} is not finite")
         walls = nav.walls
     elif direction != "motion":
         raise InputError(f"unknown direction {direction!r}; expected 'motion' or 'goal'")
-    walls = jnp.asarray(np.zeros((0, 2, 2)) if walls is None else walls, jnp.float32).reshape(-1, 2, 2)
+    walls = np.zeros((0, 2, 2), np.float32) if walls is None else np.asarray(walls, np.float32)
+    if walls.size == 0:
+        walls = walls.reshape(0, 2, 2)
+    if walls.ndim != 3 or walls.shape[1:] != (2, 2):
+        raise InputError(f"walls must have shape (W, 2, 2) (segment end points, m), got {walls.shape}")
+    if not np.isfinite(walls).all():
+        raise InputError(f"wall segment {int(np.argwhere(~np.isfinite(walls))[0, 0])} is not finite")
+    walls = jnp.asarray(walls)
     run, t = valid_times(length)
     windows = positions[run[:, None], t[:, None] + np.arange(1 - WINDOW, 1)]
     finite = np.isfinite(windows).all(axis=(1, 2))

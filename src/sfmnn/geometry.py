@@ -33,13 +33,14 @@ def wall_components(p, walls):
     length2 = ux * ux + uy * uy
     s = jnp.clip(((px - ax) * ux + (py - ay) * uy) / jnp.maximum(length2, EPS), 0.0, 1.0)
     dx, dy = px - (ax + s * ux), py - (ay + s * uy)
-    d = jnp.maximum(jnp.sqrt(dx * dx + dy * dy + EPS * EPS) - EPS, 0.0)
+    r2 = dx * dx + dy * dy
+    d = jnp.maximum(jnp.sqrt(r2 + EPS * EPS) - EPS, 0.0)  # smooth at 0: finite gradient on the wall
     length = jnp.sqrt(length2)
     has_length = length > EPS
     left_x = jnp.where(has_length, -uy / jnp.maximum(length, EPS), 1.0)
     left_y = jnp.where(has_length, ux / jnp.maximum(length, EPS), 0.0)
     on_wall = d <= EPS
-    inv = 1.0 / jnp.maximum(d, EPS)
+    inv = 1.0 / jnp.sqrt(jnp.where(on_wall, 1.0, r2))  # 1/|p - c|, not 1/d (d is up to EPS short of it)
     return d, jnp.where(on_wall, left_x, dx * inv), jnp.where(on_wall, left_y, dy * inv)
 
 

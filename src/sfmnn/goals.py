@@ -134,8 +134,8 @@ def sfm_mode(m, tau, v_d, wall: WallParams = WallParams()) -> ModeModel:
     shapes = {a.shape for a in theta.values()}
     if len(shapes) != 1 or len(next(iter(shapes))) != 1:
         raise InputError(f"sfm_mode: m, tau and v_d must be (N,) arrays of one length, got {sorted(shapes)}")
-    if not all(bool(jnp.all(a > 0)) for a in theta.values()):
-        raise InputError("sfm_mode: m, tau and v_d must be > 0")
+    if not all(bool(jnp.all(jnp.isfinite(a) & (a > 0))) for a in theta.values()):
+        raise InputError("sfm_mode: m, tau and v_d must be finite and > 0")
     return ModeModel(SfmForce(wall), theta, "sfm", int(theta["m"].shape[0]))
 
 

@@ -150,5 +150,7 @@ def desired_direction(nav: Navigator, p, goal):
     """Unit goal direction e_d (..., 2) at positions p (..., 2) m toward goal (..., 2) m or a GoalPlan;
     zero at the goal."""
     diff = next_waypoint(nav, p, goal) - jnp.asarray(p, dtype=nav.nodes.dtype)
-    norm = jnp.linalg.norm(diff, axis=-1, keepdims=True)
-    return jnp.where(norm > EPS, diff / jnp.maximum(norm, EPS), 0.0)
+    n2 = jnp.sum(diff * diff, axis=-1, keepdims=True)
+    away = n2 > EPS * EPS
+    norm = jnp.sqrt(jnp.where(away, n2, 1.0))  # never sqrt(0): its gradient would be NaN at the goal
+    return jnp.where(away, diff / norm, 0.0)

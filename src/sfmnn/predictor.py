@@ -353,7 +353,7 @@ def _rollout(spec: NetSpec, params, window, goal, off, nav, plan, accel_scale, d
         gx, gy = goal[..., 0].reshape(-1), goal[..., 1].reshape(-1)
     if nav is not None:
         ox, oy = jnp.repeat(off[:, 0], modes), jnp.repeat(off[:, 1], modes)
-        flat_plan = jax.tree_util.tree_map(lambda a: a.reshape((-1,) + a.shape[2:]), plan)
+        flat_plan = jax.tree_util.tree_map(lambda a: a.reshape((a.shape[0] * a.shape[1],) + a.shape[2:]), plan)  # (B, K, M): M may be 0
 
     def step(carry, _):
         X, Y, D, vx, vy = carry

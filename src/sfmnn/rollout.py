@@ -6,6 +6,8 @@ No ground truth is used after the first window. The initial velocity is the wind
 Compiled once per (network, number of walls, horizon); vectorised over pedestrians.
 """
 
+import math
+import numbers
 from functools import partial
 
 import jax
@@ -37,6 +39,14 @@ def _rollout(spec: NetSpec, params: Params, windows, nav, plan, steps: int, dt, 
     return jnp.swapaxes(path, 0, 1)
 
 
+def _finite(value) -> bool:
+    """Whether value is a real number (a Python, numpy or 0-d jax scalar) and finite."""
+    try:
+        return math.isfinite(float(value))
+    except (TypeError, ValueError):
+        return False
+
+
 def rollout(
     spec: NetSpec,
     params: Params,
@@ -54,13 +64,28 @@ def rollout(
     e_d then follows the shortest path to the goal, and the wall features come from nav.walls.
     Without them e_d is Net1's estimate from the last step and there are no walls.
     accel_scale converts the network's output to m/s^2 (1 for an acceleration target, 1/m for force).
+    InputError for windows or goals that are not finite, steps < 1, or dt that is not > 0.
     """
     windows = jnp.asarray(windows, jnp.float32)
     if windows.ndim != 3 or windows.shape[1:] != (WINDOW, 2):
         raise InputError(f"windows must have shape (K, {WINDOW}, 2), got {windows.shape}")
+    if not bool(jnp.all(jnp.isfinite(windows))):
+        raise InputError("windows must be finite (positions in m)")
+    if not (isinstance(steps, numbers.Integral) and steps >= 1):
+        raise InputError(f"steps must be a whole number >= 1, got {steps!r}")
+    if not (_finite(dt) and dt > 0):
+        raise InputError(f"dt must be a finite number > 0 s, got {dt!r}")
+    if not _finite(accel_scale):
+        raise InputError(f"accel_scale must be a finite number, got {accel_scale!r}")
     plan = None
     if goal is not None:
         if nav is None:
             raise InputError("a goal needs the scene's navigator (nav)")
-        plan = goal if isinstance(goal, GoalPlan) else plan_goal(nav, jnp.broadcast_to(jnp.asarray(goal, jnp.float32), windows[:, -1].shape))
+        if not isinstance(goal, GoalPlan):
+            goal = jnp.asarray(goal, jnp.float32)
+            if goal.shape not in ((2,), (1, 2), windows[:, -1].shape) or not bool(jnp.all(jnp.isfinite(goal))):
+                k = windows.shape[0]
+                raise InputError(f"goal must be finite (2,) or ({k}, 2) points in m, got shape {goal.shape}")
+            goal = plan_goal(nav, jnp.broadcast_to(goal, windows[:, -1].shape))
+        plan = goal
     return _rollout(spec, params, windows, nav, plan, steps, jnp.float32(dt), jnp.float32(accel_scale))
