@@ -9,6 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import sfmnn.predictor as P
+from sfmnn import fast_goal_filter, fast_rollout, histories
 from sfmnn.errors import InputError
 from sfmnn.model import Model
 from sfmnn.navigation import build_navigator
@@ -126,7 +127,7 @@ def test_fast_goal_filter_equals_sfmnn_goals(walls, history, window):
     if history == "gaps":
         pos[1, 3] = pos[4, 0] = pos[4, 7] = np.nan
     g = np.broadcast_to(scene.goal_points, (6, 4, 2))
-    hist = P._prepare(pos, DT, None, DT, pred.goal_steps, pred.max_gap, pred.still_speed)
+    hist = histories.prepare(pos, DT, None, DT, pred.goal_steps, pred.max_gap, pred.still_speed)
     w = scene.walls if walls else None
     fast = np.asarray(P._filter_probabilities(pred, hist, g, w, 8)).T[:6]
     ref = np.asarray(P._filter_probabilities(pred, hist, g, w, 8, engine="goals")).T[:6]
@@ -135,19 +136,19 @@ def test_fast_goal_filter_equals_sfmnn_goals(walls, history, window):
 
 
 def test_warmup_map_equals_the_filter_run_step_by_step():
-    # the closed-form warm-up against _gpb1's own step-by-step warm-up: same probabilities
+    # the closed-form warm-up against gpb1's own step-by-step warm-up: same probabilities
     from sfmnn.goals import GoalConfig
 
     m = random_model("net2", seed=3)
     cfg = GoalConfig()
-    c = P._filter_consts(cfg, 3)
+    c = fast_goal_filter.filter_consts(cfg, 3)
     rng = np.random.default_rng(2)
     obs = np.cumsum(rng.normal(0.1, 0.05, (20, 2, 8)), axis=0).astype(np.float32)
     goal = rng.normal(0, 8, (8, 3, 2)).astype(np.float32)
     p = {k: jnp.asarray(v) for k, v in m.params.items()}
     args = (p, jnp.float32(1.0), obs, goal, None, None, c)
-    linear = np.asarray(P._gpb1(m.spec, True, True, *args))
-    stepwise = np.asarray(P._gpb1(m.spec, True, False, *args))
+    linear = np.asarray(fast_goal_filter.gpb1(m.spec, True, True, *args))
+    stepwise = np.asarray(fast_goal_filter.gpb1(m.spec, True, False, *args))
     assert not np.allclose(stepwise, 1 / 3)
     np.testing.assert_allclose(linear, stepwise, atol=1e-5)
 
@@ -274,17 +275,17 @@ def test_output_step_and_horizon(net1):
 
 def test_varying_numbers_of_pedestrians_share_one_compiled_call(net1):
     net1.predict(walk(3))
-    before = P._rollout._cache_size()
+    before = fast_rollout.rollout_paths._cache_size()
     for n in (1, 2, 5, 7, 8):
         net1.predict(walk(n))
-    assert P._rollout._cache_size() == before
+    assert fast_rollout.rollout_paths._cache_size() == before
 
 
 def test_warmup_compiles_the_shape_of_the_loop(net1):
     net1.warmup(20, history=10)
-    before = P._rollout._cache_size()
+    before = fast_rollout.rollout_paths._cache_size()
     net1.predict(walk(17))  # same bucket (32), horizon and step
-    assert P._rollout._cache_size() == before
+    assert fast_rollout.rollout_paths._cache_size() == before
 
 
 # ---------------------------------------------------------------------------------------------

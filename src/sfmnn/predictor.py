@@ -31,9 +31,10 @@ is built once per distinct walls array and cached), and the GPB1 filter of sfmnn
 the resampled history (at most `goal_history` s), gives each goal's probability; `positions` is then
 the path to the most probable goal.
 
-Speed: the rollout and the goal filter are compiled calls in component form (every quantity a
-vector over pedestrians, which XLA's CPU backend fuses and vectorises ~20x better than arrays
-with trailing axes of 2 or 4). They compile once per shape: the number of pedestrians is padded
+The histories are prepared by sfmnn.histories; the rollout (sfmnn.fast_rollout) and the goal filter
+(sfmnn.fast_goal_filter) are compiled calls in component form (every quantity a vector over
+pedestrians, which XLA's CPU backend fuses and vectorises ~20x better than arrays with trailing
+axes of 2 or 4). They compile once per shape: the number of pedestrians is padded
 up to a power of two (at least 8), so a control loop whose crowd changes size compiles at most
 log2(N) times; the horizon (in 0.1 s steps), the number of goals and walls, and the length of the
 history (with goals) are the other keys. `Predictor.warmup` compiles a shape ahead of time.
@@ -46,26 +47,22 @@ import math
 import numbers
 from collections import OrderedDict
 from dataclasses import dataclass
-from functools import partial
 from importlib import resources
 from os import PathLike
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from sfmnn.errors import InputError
-from sfmnn.features import STILL, WINDOW
-from sfmnn.geometry import EPS, wall_components
+from sfmnn.fast_goal_filter import filter_consts, gpb1
+from sfmnn.fast_rollout import rollout_paths
+from sfmnn.features import WINDOW
+from sfmnn.histories import EMPTY, STATUS, STILL_, PreparedHistories, prepare
 from sfmnn.model import Model, load_model
-from sfmnn.navigation import Navigator, build_navigator, desired_direction, plan_goal
-from sfmnn.nets import NetSpec
+from sfmnn.navigation import Navigator, build_navigator, plan_goal
 
-STATUS = ("ok", "padded", "still", "short", "empty", "stale")
-OK, PADDED, STILL_, SHORT, EMPTY, STALE = range(len(STATUS))
 MIN_BUCKET = 8  # smallest padded number of pedestrians
 MAX_HORIZON = 60.0  # s: longer horizons are refused (each distinct one compiles a new loop)
-UNROLL = 8  # rollout steps per loop iteration (measured best of 1, 4, 8, 16, 48 on 2 cores)
 NAV_CACHE = 8  # navigators kept: one per distinct walls array, one per set of nodes goals can use
 PRETRAINED = "pretrained"  # package folder of the shipped models: <name>.safetensors
 
@@ -92,305 +89,12 @@ class Prediction:
     goal_probs: np.ndarray | None = None
 
 
-@dataclass(frozen=True)
-class _History:
-    """Histories prepared for the network, per pedestrian (N rows)."""
-
-    origin: np.ndarray  # (N, 2) float64 m, last valid position (0 for empty)
-    window: np.ndarray  # (N, 10, 2) float32 m, relative to origin
-    grid: np.ndarray | None  # (G, N, 2) float32 m relative to origin, NaN before the first sample
-    lag: np.ndarray  # (N,) float64 s, t0 - own last sample time
-    status: np.ndarray  # (N,) int8 codes into STATUS
-    t0: float
-
-
 def _bucket(n: int) -> int:
     return max(MIN_BUCKET, 1 << max(0, n - 1).bit_length())
 
 
 def _fail(message: str):
     raise InputError(message)
-
-
-# ---------------------------------------------------------------------------------------------
-# Histories: validation, sorting, relative frame, resampling (numpy, float64)
-
-
-def _sample_times(n: int, t: int, dt, times, model_dt: float) -> tuple[np.ndarray, bool]:
-    """Time stamps (T,) shared or (N, T) per pedestrian, float64 s, and whether they are shared."""
-    if dt is not None and times is not None:
-        _fail("give either dt or times, not both")
-    if times is None:
-        dt = model_dt if dt is None else dt
-        try:
-            dt = float(dt)
-        except (TypeError, ValueError):
-            _fail(f"dt must be a number of seconds, got {dt!r}")
-        if not (math.isfinite(dt) and dt > 0):
-            _fail(f"dt must be a finite number > 0 s, got {dt}")
-        return np.arange(t, dtype=np.float64) * dt, True
-    try:
-        ts = np.asarray(times, dtype=np.float64)
-    except (TypeError, ValueError):
-        _fail("times must be numbers (seconds)")
-    if ts.shape not in ((t,), (n, t)):
-        _fail(f"times must have shape ({t},) or ({n}, {t}) to match positions, got {ts.shape}")
-    if np.isinf(ts).any():
-        where = np.argwhere(np.isinf(ts))[0].tolist()
-        _fail(f"times must be finite (NaN marks a missing sample), found inf at index {where}")
-    return ts, ts.ndim == 1
-
-
-def _prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float, still_speed: float) -> _History:
-    """Validate and resample; see the module docstring for the rules."""
-    try:
-        pos = np.asarray(positions, dtype=np.float64)
-    except (TypeError, ValueError):
-        _fail("positions must be numbers: an (N, T, 2) array in m")
-    if pos.ndim != 3 or pos.shape[2] != 2:
-        hint = " (one pedestrian: positions[None])" if pos.ndim == 2 else ""
-        _fail(f"positions must have shape (N, T, 2) in m, got {pos.shape}{hint}")
-    n, t = pos.shape[:2]
-    finite = bool(np.isfinite(pos).all())
-    if not finite and np.isinf(pos).any():
-        i, j, _ = np.argwhere(np.isinf(pos))[0]
-        _fail(f"positions must be finite (NaN marks a missing sample), found inf at pedestrian {i}, sample {j}")
-    ts, shared = _sample_times(n, t, dt, times, model_dt)
-    g = max(WINDOW, grid_len)
-    if finite and shared and n and t and (t < 2 or (np.diff(ts) > 0).all()) and np.isfinite(ts).all():
-        return _prepare_regular(pos, ts, model_dt, g, grid_len > 0, max_gap, still_speed)
-    valid = ~np.isnan(pos).any(axis=-1) & ~np.isnan(ts)
-    # sort by time, invalid samples last; of equal time stamps keep the one given last
-    tt = np.broadcast_to(ts, (n, t))
-    order = np.argsort(np.where(valid, tt, np.inf), axis=1, kind="stable")
-    tt, pos, valid = (np.take_along_axis(a, order if a.ndim == 2 else order[..., None], axis=1)
-                      for a in (tt, pos, valid))
-    dup = valid[:, :-1] & valid[:, 1:] & (tt[:, 1:] == tt[:, :-1])
-    valid[:, :-1] &= ~dup
-    order = np.argsort(np.where(valid, tt, np.inf), axis=1, kind="stable")
-    tt, pos, valid = (np.take_along_axis(a, order if a.ndim == 2 else order[..., None], axis=1)
-                      for a in (tt, pos, valid))
-    count = valid.sum(axis=1)
-    rows = np.arange(n)
-    last = np.maximum(count - 1, 0)
-    t_last = np.where(count > 0, tt[rows, last] if t else 0.0, -np.inf)
-    origin = np.where(count[:, None] > 0, pos[rows, last] if t else 0.0, 0.0)
-    t0 = float(t_last.max()) if n and (count > 0).any() else 0.0
-    lag = np.where(count > 0, t0 - t_last, 0.0)
-    window, grid = _resample(tt, pos, count, t_last, origin, model_dt, g)
-    grid = grid.transpose(1, 0, 2)
-    t_first = np.where(count > 0, tt[:, 0] if t else 0.0, 0.0)
-    padded = t_last - t_first < (WINDOW - 1) * model_dt - 1e-9
-    return _finish(origin, window, grid if grid_len > 0 else None, lag, padded, count, t0, model_dt,
-                   max_gap, still_speed)
-
-
-def _finish(origin, window, grid, lag, padded, count, t0, model_dt, max_gap, still_speed) -> _History:
-    """Each pedestrian's rule (module docstring), and the arrays for the network."""
-    n = origin.shape[0]
-    speed = np.hypot(*(window[:, 0] - window[:, -1]).T) / ((WINDOW - 1) * model_dt)
-    status = np.full(n, OK, np.int8)
-    status[padded] = PADDED
-    status[speed < still_speed] = STILL_
-    status[lag > max_gap] = STALE
-    status[count == 1] = SHORT
-    status[count == 0] = EMPTY
-    hold = status >= STILL_
-    if hold.any():
-        window = np.where(hold[:, None, None], 0.0, window)
-        if grid is not None:
-            grid = np.where(hold[None, :, None], np.nan, grid)
-    return _History(origin, window.astype(np.float32), None if grid is None else grid.astype(np.float32),
-                    lag, status, t0)
-
-
-_MATRICES: OrderedDict = OrderedDict()
-
-
-def _regular_matrices(ts: np.ndarray, model_dt: float, g: int):
-    """Interpolation matrices for one increasing time base ts (T,): window (10, T), completed
-    backwards at the average velocity, and grid (g, T), NaN rows before the first sample; plus
-    whether the window needed completing. Cached per (ts, dt, g)."""
-    key = (ts.tobytes(), model_dt, g)
-    if key in _MATRICES:
-        return _MATRICES[key]
-    t = len(ts)
-    q = ts[-1] + (np.arange(g) - (g - 1)) * model_dt
-    right = np.clip(np.searchsorted(ts, q, side="right"), 1, max(t - 1, 1))
-    left = right - 1 if t > 1 else np.zeros(g, int)
-    right = np.minimum(right, t - 1)
-    span = ts[right] - ts[left]
-    w = np.where(span > 0, (q - ts[left]) / np.where(span > 0, span, 1.0), 0.0)
-    M = np.zeros((g, t))
-    M[np.arange(g), left] += 1 - w
-    M[np.arange(g), right] += w
-    before = q < ts[0] - 1e-9
-    Mw = M[-WINDOW:].copy()
-    if before[-WINDOW:].any():  # straight line through the first and last sample
-        total = ts[-1] - ts[0]
-        f = (q[-WINDOW:] - ts[0]) / total if total > 0 else np.zeros(WINDOW)
-        rows = before[-WINDOW:]
-        Mw[rows] = 0.0
-        Mw[rows, 0] = 1 - f[rows]
-        Mw[rows, -1] += f[rows]
-    M[before] = np.nan
-    entry = (Mw, M, bool(before[-WINDOW:].any()))
-    _MATRICES[key] = entry
-    if len(_MATRICES) > 32:
-        _MATRICES.popitem(last=False)
-    return entry
-
-
-def _prepare_regular(pos, ts, model_dt, g, need_grid, max_gap, still_speed) -> _History:
-    """_prepare's common case: one increasing time base, no sample missing (a matrix product)."""
-    n, t = pos.shape[:2]
-    Mw, Mg, padded = _regular_matrices(ts, model_dt, g)
-    origin = pos[:, -1]
-    rel = (pos - origin[:, None]).transpose(1, 0, 2).reshape(t, 2 * n)  # one GEMM for all rows
-    window = (Mw @ rel).reshape(WINDOW, n, 2).transpose(1, 0, 2)
-    grid = (Mg @ rel).reshape(g, n, 2) if need_grid else None
-    count = np.full(n, t)
-    return _finish(origin, window, grid, np.zeros(n), np.full(n, padded and t > 1), count, float(ts[-1]),
-                   model_dt, max_gap, still_speed)
-
-
-def _resample(tt, pos, count, t_last, origin, model_dt: float, g: int):
-    """Linear interpolation of each row's valid samples (sorted, first count[i] columns) at
-    t_last - (g - 1 - j) model_dt, j = 0 .. g-1, relative to origin. Returns the window
-    (N, 10, 2), completed backwards at the average velocity where the history is shorter, and the
-    grid (N, g, 2) with NaN before the first sample."""
-    n, t = pos.shape[:2]
-    offsets = (np.arange(g) - (g - 1)) * model_dt  # (g,) s, <= 0
-    if n == 0 or t == 0:
-        return np.zeros((n, WINDOW, 2)), np.full((n, g, 2), np.nan)
-    rel_t = np.where(np.arange(t) < count[:, None], tt - t_last[:, None], np.inf)  # (N, T), <= 0 valid
-    rel_p = pos - origin[:, None]
-    span = float(np.nanmax(np.where(np.isfinite(rel_t), -rel_t, 0.0), initial=0.0))
-    big = 2.0 * (span + g * model_dt + 1.0)
-    band = np.arange(n)[:, None] * big
-    key = (np.where(np.isfinite(rel_t), rel_t, big / 2) + band).ravel()  # globally increasing
-    q = offsets[None] + band  # (N, g)
-    c = np.searchsorted(key, q.ravel(), side="right").reshape(n, g) - np.arange(n)[:, None] * t
-    c = np.minimum(c, count[:, None])  # samples with time <= query
-    left = np.clip(c - 1, 0, t - 1)
-    right = np.clip(np.minimum(c, count[:, None] - 1), 0, t - 1)
-    tl, tr = np.take_along_axis(rel_t, left, 1), np.take_along_axis(rel_t, right, 1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        span_lr = tr - tl
-        w = np.where((right > left) & np.isfinite(span_lr) & (span_lr > 0), (offsets[None] - tl) / span_lr, 0.0)
-    pl = np.take_along_axis(rel_p, left[..., None], 1)
-    pr = np.take_along_axis(rel_p, right[..., None], 1)
-    grid = pl + w[..., None] * (pr - pl)
-    before = c < 1  # query earlier than the first sample
-    grid = np.where(before[..., None] | (count[:, None, None] == 0), np.nan, grid)
-    window = grid[:, -WINDOW:]
-    # complete a short window backwards at the average velocity over the observed span
-    first_t = np.where(count > 0, rel_t[:, 0], 0.0)
-    first_p = np.where(count[:, None] > 0, rel_p[:, 0], 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        v = np.where((count > 1)[:, None], -first_p / np.where(first_t < 0, -first_t, 1.0)[:, None], 0.0)
-    extra = first_p[:, None] + (offsets[-WINDOW:][None, :, None] - first_t[:, None, None]) * v[:, None]
-    window = np.where(np.isnan(window), extra, window)
-    window = np.nan_to_num(window, nan=0.0, posinf=0.0, neginf=0.0)
-    return window, grid
-
-
-# ---------------------------------------------------------------------------------------------
-# The compiled rollout (component form: pedestrians on the last axis)
-
-
-def _safe_len(dx, dy):
-    n2 = dx * dx + dy * dy
-    moving = n2 > STILL * STILL
-    return jnp.sqrt(jnp.where(moving, n2, 1.0)) * moving, moving
-
-
-def _net_terms(params, X, Y, D):
-    """Speed term s and velocity term (ux, uy) of Net1/Net2 from a window given as lists of 10
-    (R,) arrays per axis and its 9 step lengths D, written as explicit sums so that XLA fuses the
-    step into a few loops."""
-    W_v, w_vs, W_V = params["W_v"], params["w_vs"], params["W_V"]
-    s = 0.0
-    for j in range(W_v.shape[1]):
-        h = W_v[0, j] * D[0]
-        for i in range(1, WINDOW - 1):
-            h = h + W_v[i, j] * D[i]
-        s = s + w_vs[j] * jax.nn.sigmoid(h)
-    vx, vy = W_V[0, 0] * (X[0] - X[0]), W_V[0, 1] * (Y[0] - Y[0])
-    for i in range(1, WINDOW):
-        vx, vy = vx + W_V[i, 0] * (X[i] - X[0]), vy + W_V[i, 1] * (Y[i] - Y[0])
-    scale = jnp.exp(params["w_Vs"])
-    return s, jnp.tanh(vx) * scale[0], jnp.tanh(vy) * scale[1]
-
-
-def _wall_push(spec: NetSpec, params, p, walls):
-    """nets.wall_term at points p (R, 2) m against walls (W, 2, 2): (R,) x 2."""
-    d, nx, ny = wall_components(p, walls)
-    if spec.wall_form == "closest":
-        k = jnp.argmin(d, axis=-1)[:, None]
-        d, nx, ny = (jnp.take_along_axis(a, k, axis=-1) for a in (d, nx, ny))
-    strength = jnp.exp(params["w_A"] - d / jnp.exp(params["w_B"]))
-    return jnp.sum(strength * nx, -1) * params["w_fs"][0], jnp.sum(strength * ny, -1) * params["w_fs"][1]
-
-
-@partial(jax.jit, static_argnames=("spec", "steps", "modes"))
-def _rollout(spec: NetSpec, params, window, goal, off, nav, plan, accel_scale, dt, steps: int, modes: int):
-    """Positions (steps, 2, B * modes) (pedestrian-major, then mode) relative to each window's
-    last sample; rollout.py's dynamics.
-
-    window (B, 10, 2) m relative; goal (B, K, 2) m relative (modes = K) or None (modes = 1);
-    off (B, 2) m: origin in the navigator's frame; nav, plan: Navigator and GoalPlan (B, K) or None.
-    The window is carried as lists of 10 (R,) arrays per axis and its 9 step lengths: each step
-    adds one step length instead of recomputing nine, and the loop body fuses into a few loops
-    (measured 25% faster than (10, R) arrays shifted by concatenation).
-    """
-    Xw = jnp.repeat(window[..., 0].T, modes, axis=1)  # (10, R), R = B * modes, pedestrian-major
-    Yw = jnp.repeat(window[..., 1].T, modes, axis=1)
-    X, Y = [Xw[i] for i in range(WINDOW)], [Yw[i] for i in range(WINDOW)]
-    D = [_safe_len(X[i + 1] - X[i], Y[i + 1] - Y[i])[0] for i in range(WINDOW - 1)]
-    vx, vy = (X[-1] - X[-2]) / dt, (Y[-1] - Y[-2]) / dt
-    if goal is not None:
-        gx, gy = goal[..., 0].reshape(-1), goal[..., 1].reshape(-1)
-    if nav is not None:
-        ox, oy = jnp.repeat(off[:, 0], modes), jnp.repeat(off[:, 1], modes)
-        flat_plan = jax.tree_util.tree_map(lambda a: a.reshape((a.shape[0] * a.shape[1],) + a.shape[2:]), plan)  # (B, K, M): M may be 0
-
-    def step(carry, _):
-        X, Y, D, vx, vy = carry
-        s, ux, uy = _net_terms(params, X, Y, D)
-        px0, py0 = X[-1], Y[-1]
-        if nav is not None:
-            here = jnp.stack([px0 + ox, py0 + oy], axis=-1)
-        if goal is None:  # Net1: e_d = dp1 / |dp1|
-            dx, dy = X[-1] - X[-2], Y[-1] - Y[-2]
-            norm, moving = _safe_len(dx, dy)
-            inv = jnp.where(moving, 1.0 / jnp.where(moving, norm, 1.0), 0.0)
-            ex, ey = dx * inv, dy * inv
-        elif nav is None:  # open space: straight at the goal, zero at it
-            dx, dy = gx - px0, gy - py0
-            norm = jnp.sqrt(dx * dx + dy * dy)
-            inv = jnp.where(norm > EPS, 1.0 / jnp.maximum(norm, EPS), 0.0)
-            ex, ey = dx * inv, dy * inv
-        else:
-            e = desired_direction(nav, here, flat_plan)
-            ex, ey = e[:, 0], e[:, 1]
-        ax, ay = s * ex - ux, s * ey - uy
-        if spec.kind == "net2" and nav is not None and nav.walls.shape[0]:
-            wx, wy = _wall_push(spec, params, here, nav.walls)
-            ax, ay = ax + wx, ay + wy
-        vx, vy = vx + ax * accel_scale * dt, vy + ay * accel_scale * dt
-        px, py = px0 + vx * dt, py0 + vy * dt
-        d_new = _safe_len(px - px0, py - py0)[0]
-        return (X[1:] + [px], Y[1:] + [py], D[1:] + [d_new], vx, vy), jnp.stack([px, py])
-
-    _, path = jax.lax.scan(step, (X, Y, D, vx, vy), None, length=steps, unroll=_unroll(steps))
-    return path
-
-
-def _unroll(steps: int) -> int:
-    """The largest divisor of steps up to UNROLL: a remainder (steps = 10 with unroll 8) made XLA
-    compile for 14 s instead of 1 s."""
-    return next(u for u in range(min(UNROLL, steps), 0, -1) if steps % u == 0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -503,7 +207,7 @@ class Predictor:
         if self.kind == "net2" and goals is None:
             _fail("a net2 model needs candidate goals (goals=(K, 2) points in m); for motion alone use net1")
         grid_len = self.goal_steps if goals is not None else 0
-        hist = _prepare(positions, dt, times, self.dt, grid_len, self.max_gap, self.still_speed)
+        hist = prepare(positions, dt, times, self.dt, grid_len, self.max_gap, self.still_speed)
         n = hist.origin.shape[0]
         g = _check_goals(goals, n)
         times_out = np.round(step * np.arange(1, H + 1), 9)
@@ -587,7 +291,7 @@ class Predictor:
             self._navs.popitem(last=False)
         return entry
 
-    def _launch(self, hist: _History, g, scene, b: int, steps: int):
+    def _launch(self, hist: PreparedHistories, g, scene, b: int, steps: int):
         """Dispatch the rollout of the padded batch; returns the (not yet finished) jax array
         (B, M, steps, 2) m relative to each pedestrian's last position. scene: `_plan`'s answer
         for walls (None: open space)."""
@@ -595,16 +299,16 @@ class Predictor:
         window = np.zeros((b, WINDOW, 2), np.float32)
         window[:n] = hist.window
         if g is None:
-            return _rollout(self.spec, self._params, window, None, None, None, None, self._scale, self._dt, steps, 1)
+            return rollout_paths(self.spec, self._params, window, None, None, None, None, self._scale, self._dt, steps, 1)
         k = g.shape[1]
         goal = np.zeros((b, k, 2), np.float32)
         if scene is None:  # each pedestrian's own frame
             goal[:n] = g - hist.origin[:, None]
-            return _rollout(self.spec, self._params, window, goal, None, None, None, self._scale, self._dt, steps, k)
+            return rollout_paths(self.spec, self._params, window, goal, None, None, None, self._scale, self._dt, steps, k)
         o, nav, plan = scene
         off = np.zeros((b, 2), np.float32)
         off[:n] = hist.origin - o
-        return _rollout(self.spec, self._params, window, goal, off, nav, plan, self._scale, self._dt, steps, k)
+        return rollout_paths(self.spec, self._params, window, goal, off, nav, plan, self._scale, self._dt, steps, k)
 
     def _plan(self, walls: np.ndarray, g: np.ndarray, b: int):
         """(origin o (2,) float64, Navigator, GoalPlan (B, K)) for walls and goals g (N, K, 2) m in the
@@ -654,13 +358,13 @@ def _read_out(rel: np.ndarray, lag: np.ndarray, dt: float, step: float, H: int) 
     return a + w * (c - a)
 
 
-def _filter_probabilities(pred: Predictor, hist: _History, g: np.ndarray, walls, b: int, engine: str = "fast",
+def _filter_probabilities(pred: Predictor, hist: PreparedHistories, g: np.ndarray, walls, b: int, engine: str = "fast",
                           scene=None):
     """Goal probabilities (K, B) (a jax array, maybe still computing) after the GPB1 filter of
     sfmnn.goals has run over each pedestrian's resampled history (the grid; NaN = not observed)
     with Net2 as the mode model.
 
-    engine "fast": `_gpb1`, the same equations in component form (about 30x faster for 1000
+    engine "fast": `gpb1`, the same equations in component form (about 30x faster for 1000
     pedestrians; tests/test_predictor.py checks it against sfmnn.goals); "goals": sfmnn.goals itself.
     scene: `Predictor._plan`'s answer for these walls and goals, if already known.
     """
@@ -691,197 +395,12 @@ def _filter_probabilities(pred: Predictor, hist: _History, g: np.ndarray, walls,
         return est.run(obs.transpose(2, 0, 1)).state.mu.T
     if walls is None:  # open space: straight at the goals
         plan = None
-    consts = pred._consts.get((cfg, k)) or pred._consts.setdefault((cfg, k), _filter_consts(cfg, k))
+    consts = pred._consts.get((cfg, k)) or pred._consts.setdefault((cfg, k), filter_consts(cfg, k))
     warm_linear = G > WINDOW and not missing[:WINDOW].any()
     if G == WINDOW + 1:  # one step after the warm-up: as a one-step scan XLA ran it 4x slower than two
         obs = np.concatenate([obs, np.full((1, 2, b), np.nan, np.float32)])  # NaN: not observed
-    return _gpb1(pred.spec, cfg.window == "filtered", warm_linear, pred._params, pred._scale, obs,
+    return gpb1(pred.spec, cfg.window == "filtered", warm_linear, pred._params, pred._scale, obs,
                  goal if walls is None else None, nav if walls is not None else None, plan, consts)
-
-
-def _filter_consts(cfg, k: int) -> dict:
-    """The filter's constants (goals.py's, in this module's layout), and the warm-up as a linear map."""
-    from sfmnn.goals import default_transition
-
-    dt = cfg.dt
-    g = np.array([[dt * dt / 2], [dt]])
-    q = g @ g.T  # per axis
-    window, position, velocity, cov = _warmup_map(cfg.obs_noise**2, cfg.warmup_accel_noise**2 * q, cfg.obs_noise**2,
-                                                  cfg.initial_speed**2, dt, cfg.window == "filtered")
-    f32 = partial(jnp.asarray, dtype=jnp.float32)
-    return {"q": f32(cfg.accel_noise**2 * q), "q_warm": f32(cfg.warmup_accel_noise**2 * q),
-            "r": f32(cfg.obs_noise**2), "p0": f32([cfg.obs_noise**2, cfg.initial_speed**2]),
-            "T": f32(default_transition(k, cfg.switch)), "floor": f32(cfg.floor), "dt": f32(dt),
-            "warm_window": f32(window), "warm_position": f32(position), "warm_velocity": f32(velocity),
-            "warm_cov": f32(cov)}
-
-
-def _warmup_map(p0: float, q: np.ndarray, r: float, v0: float, dt: float, filtered: bool):
-    """The first 10 steps of the filter for a pedestrian observed at every one of them, as a linear
-    map of its 10 observations z (per axis): the Kalman gains of a linear filter do not depend on the
-    data. Returns window (10, 10) (the force model's window = window @ z: the filtered positions, or
-    the observations), position and velocity (10,) (the estimate after the 10th: p = position @ z)
-    and the covariance (pp, pv, vv) then, all float64; the same recursion as `_gpb1`'s warm_step."""
-    p, v = np.eye(WINDOW)[0], np.zeros(WINDOW)
-    pp, pv, vv = p0, 0.0, v0
-    rows = [p]
-    for t in range(1, WINDOW):
-        a, b, c = pp + 2 * dt * pv + dt * dt * vv + q[0, 0], pv + dt * vv + q[0, 1], vv + q[1, 1]
-        kp, kv = a / (a + r), b / (a + r)
-        nu = np.eye(WINDOW)[t] - (p + v * dt)
-        p, v = p + v * dt + kp * nu, v + kv * nu
-        pp, pv, vv = a - kp * a, b - kp * b, c - kv * b
-        rows.append(p)
-    window = np.stack(rows) if filtered else np.eye(WINDOW)
-    return window, p, v, np.array([pp, pv, vv])
-
-
-@partial(jax.jit, static_argnames=("spec", "filtered", "warm_linear"))
-def _gpb1(spec: NetSpec, filtered: bool, warm_linear: bool, params, accel_scale, obs, goal, nav, plan, c):
-    """sfmnn.goals' GPB1 filter (goals._step: the same model) written per pedestrian component:
-    every quantity is a (B,) array (the covariance as its 10 distinct entries).
-
-    The modes share F, Q, H and R, so they share S, the gain K and the updated covariance P_upd and
-    differ only by their control input a_j: x_j = F x + G a_j + K (nu_0 - h a_j), with nu_0 = z - H F x
-    and h = dt^2/2. Hence the merge in closed form (mu sums to 1): x = F x + G a + K (nu_0 - h a),
-    a = sum_j mu_j a_j, and P = P_upd + C A C', C = G - h K (4, 2), A = sum_j mu_j (a_j - a)(a_j - a)'.
-    Equal to goals.py's per-mode sums in exact arithmetic (goals.py: Joseph form; here P - K H P), and
-    about 3x fewer operations: XLA's CPU backend recomputes shared cheap subexpressions in every
-    output's fused loop, so the step's cost is set by how much each output depends on.
-    obs (G, 2, B) m; goal (B, K, 2) m in the same frame, or nav and plan (B, K) for walls.
-    warm_linear: every pedestrian is observed at each of the first 10 steps, so the warm-up is the
-    fixed linear map of `_warmup_map` (one small product instead of 10 filter steps).
-    Returns the mode probabilities (K, B) after the last observation."""
-    _, _, b = obs.shape
-    k = c["T"].shape[0]
-    dt, r, h = c["dt"], c["r"], c["dt"] * c["dt"] / 2
-    pairs = [(i, j) for i in range(4) for j in range(i, 4)]
-
-    def accelerations(x, X, Y, D, active):
-        """Each mode's force per unit mass [(ax, ay)] * K at the merged position."""
-        s, ux, uy = _net_terms(params, X, Y, D)
-        if nav is None:
-            e = []
-            for m in range(k):
-                dx, dy = goal[:, m, 0] - x[0], goal[:, m, 1] - x[1]
-                norm = jnp.sqrt(dx * dx + dy * dy)
-                inv = jnp.where(norm > EPS, 1.0 / jnp.maximum(norm, EPS), 0.0)
-                e.append((dx * inv, dy * inv))
-        else:
-            ed = desired_direction(nav, jnp.stack([x[0], x[1]], -1)[:, None], plan)  # (B, K, 2)
-            e = [(ed[:, m, 0], ed[:, m, 1]) for m in range(k)]
-            if nav.walls.shape[0]:
-                wx, wy = _wall_push(spec, params, jnp.stack([X[-1], Y[-1]], -1), nav.walls)
-                ux, uy = ux - wx, uy - wy
-        return [(jnp.where(active, (s * ex - ux) * accel_scale, 0.0),
-                 jnp.where(active, (s * ey - uy) * accel_scale, 0.0)) for ex, ey in e]
-
-    def window_push(X, Y, D, n0, n1, first):
-        """The window after appending (n0, n1); a pedestrian's first sample fills it."""
-        d_new = jnp.where(first, 0.0, _safe_len(n0 - X[-1], n1 - Y[-1])[0])
-        X_new = [jnp.where(first, n0, a0) for a0 in X[1:] + [n0]]
-        Y_new = [jnp.where(first, n1, a0) for a0 in Y[1:] + [n1]]
-        return X_new, Y_new, [jnp.where(first, 0.0, a0) for a0 in D[1:]] + [d_new]
-
-    def warm_step(state, z):
-        """One of the first 10 observations: nobody has a window yet, so every mode has a = 0 and
-        the filter is goals.py's constant-velocity Kalman filter with the warm-up noise. P0, Q and R
-        are isotropic, so both axes share one covariance [[pp, pv], [pv, vv]] (3 entries, not 10)."""
-        x, (pp, pv, vv), X, Y, D, count = state
-        seen = jnp.isfinite(z[0]) & jnp.isfinite(z[1])
-        Pp_pp = pp + 2 * dt * pv + dt * dt * vv + c["q_warm"][0, 0]
-        Pp_pv = pv + dt * vv + c["q_warm"][0, 1]
-        Pp_vv = vv + c["q_warm"][1, 1]
-        Kp, Kv = Pp_pp / (Pp_pp + r), Pp_pv / (Pp_pp + r)
-        x_new = []
-        for ax in range(2):
-            nu = z[ax] - (x[ax] + x[ax + 2] * dt)
-            x_new += [x[ax] + x[ax + 2] * dt + Kp * nu, x[ax + 2] + Kv * nu]
-        x_new = [x_new[0], x_new[2], x_new[1], x_new[3]]
-        P_new = (Pp_pp - Kp * Pp_pp, Pp_pv - Kp * Pp_pv, Pp_vv - Kv * Pp_pv)
-        first = count == 0
-        zero = jnp.zeros_like(z[0])
-        x_new = [jnp.where(first, a0, xn) for a0, xn in zip((z[0], z[1], zero, zero), x_new)]
-        P_new = tuple(jnp.where(first, p0, pn) for p0, pn in zip((c["p0"][0], 0.0, c["p0"][1]), P_new))
-        n0, n1 = (x_new[0], x_new[1]) if filtered else (z[0], z[1])
-        new = (x_new, P_new, *window_push(X, Y, D, n0, n1, first), count + 1)
-        return jax.tree_util.tree_map(lambda n_, o: jnp.where(seen, n_, o), new, state), None
-
-    def step(state, z):
-        """One observation from the 11th on (pedestrians first seen later still warm up here)."""
-        x, P, mu, X, Y, D, count = state  # lists: 4, dict of 10, K, 10, 10, 9 arrays (B,); count (B,)
-        seen = jnp.isfinite(z[0]) & jnp.isfinite(z[1])
-        z0, z1 = jnp.where(seen, z[0], x[0]), jnp.where(seen, z[1], x[1])
-        active = count >= WINDOW
-        # predict: P = F P F' + Q, F = [[I, dt I], [0, I]]
-        S = lambda i, j: P[(min(i, j), max(i, j))]  # noqa: E731
-        FP = lambda i, j: S(i, j) + dt * S(i + 2, j) if i < 2 else S(i, j)  # noqa: E731
-        q = [jnp.where(active, c["q"][i, j], c["q_warm"][i, j]) for i, j in ((0, 0), (0, 1), (1, 1))]
-        Qd = {(0, 0): q[0], (1, 1): q[0], (0, 2): q[1], (1, 3): q[1], (2, 2): q[2], (3, 3): q[2]}
-        Pp = {}
-        for i, j in pairs:
-            v = FP(i, j) + dt * FP(i, j + 2) if j < 2 else FP(i, j)
-            Pp[(i, j)] = v + Qd[(i, j)] if (i, j) in Qd else v
-        Pq = lambda i, j: Pp[(min(i, j), max(i, j))]  # noqa: E731
-        s00, s01, s11 = Pp[(0, 0)] + r, Pp[(0, 1)], Pp[(1, 1)] + r
-        det = s00 * s11 - s01 * s01
-        i00, i01, i11 = s11 / det, -s01 / det, s00 / det
-        K = [[Pq(i, 0) * i00 + Pq(i, 1) * i01 for i in range(4)], [Pq(i, 0) * i01 + Pq(i, 1) * i11 for i in range(4)]]
-        P_new = {(i, j): Pp[(i, j)] - (K[0][i] * Pq(0, j) + K[1][i] * Pq(1, j)) for i, j in pairs}
-        xp = [x[0] + x[2] * dt, x[1] + x[3] * dt, x[2], x[3]]
-        nu = (z0 - xp[0], z1 - xp[1])
-        acc = accelerations(x, X, Y, D, active)
-        half_log_det = 0.5 * jnp.log((2 * jnp.pi) ** 2 * det)
-        score = []
-        for j, (ax, ay) in enumerate(acc):
-            n0, n1 = nu[0] - h * ax, nu[1] - h * ay
-            prior = sum(mu[i] * c["T"][i, j] for i in range(k))  # sum_i mu_i T[i, j]
-            score.append(-0.5 * (n0 * (i00 * n0 + i01 * n1) + n1 * (i01 * n0 + i11 * n1)) - half_log_det
-                         + jnp.log(jnp.maximum(prior, 1e-30)))
-        top = score[0]
-        for sj in score[1:]:
-            top = jnp.maximum(top, sj)
-        w = [jnp.exp(sj - top) for sj in score]
-        total = sum(w)
-        mu_new = [jnp.where(active, c["floor"] + (1 - k * c["floor"]) * wj / total, mj) for wj, mj in zip(w, mu)]
-        a = tuple(sum(mu_new[j] * acc[j][ax] for j in range(k)) for ax in range(2))
-        d = [(acc[j][0] - a[0], acc[j][1] - a[1]) for j in range(k)]
-        A = {(p_, q_): sum(mu_new[j] * d[j][p_] * d[j][q_] for j in range(k)) for p_, q_ in ((0, 0), (0, 1), (1, 1))}
-        C = [[(h if i == ax else dt if i == ax + 2 else 0.0) - h * K[ax][i] for ax in range(2)] for i in range(4)]
-        CA = [[C[i][0] * A[(0, q_)] + C[i][1] * A[(min(1, q_), max(1, q_))] for q_ in range(2)] for i in range(4)]
-        P_new = {(i, j): P_new[(i, j)] + CA[i][0] * C[j][0] + CA[i][1] * C[j][1] for i, j in pairs}
-        m0, m1 = nu[0] - h * a[0], nu[1] - h * a[1]
-        g = (h, h, dt, dt)
-        x_new = [xp[i] + g[i] * a[i % 2] + K[0][i] * m0 + K[1][i] * m1 for i in range(4)]
-        first = count == 0
-        zero = jnp.zeros_like(z0)
-        x_new = [jnp.where(first, a0, xn) for a0, xn in zip((z0, z1, zero, zero), x_new)]
-        P_new = {key: jnp.where(first, c["p0"][key[0] // 2] if key[0] == key[1] else 0.0, v)
-                 for key, v in P_new.items()}
-        n0, n1 = (x_new[0], x_new[1]) if filtered else (z0, z1)
-        new = (x_new, P_new, mu_new, *window_push(X, Y, D, n0, n1, first), count + 1)
-        # (without this masking when nothing is missing XLA compiles the step 3x slower)
-        return jax.tree_util.tree_map(lambda n_, o: jnp.where(seen, n_, o), new, state), None
-
-    zero = jnp.zeros((b,), jnp.float32)
-    uniform = [jnp.full((b,), 1.0 / k, jnp.float32)] * k
-    if obs.shape[0] <= WINDOW:
-        return jnp.stack(uniform)
-    if warm_linear:
-        X, Y = (list(c["warm_window"] @ obs[:WINDOW, ax]) for ax in range(2))
-        D = [_safe_len(X[i + 1] - X[i], Y[i + 1] - Y[i])[0] for i in range(WINDOW - 1)]
-        vx, vy = (c["warm_velocity"] @ obs[:WINDOW, ax] for ax in range(2))
-        px, py = (c["warm_position"] @ obs[:WINDOW, ax] for ax in range(2))
-        x = [px, py, vx, vy]
-        pp, pv, vv = (jnp.full((b,), c["warm_cov"][i]) for i in range(3))
-        count = jnp.full((b,), WINDOW, jnp.int32)
-    else:
-        state = ([zero] * 4, (zero,) * 3, [zero] * WINDOW, [zero] * WINDOW, [zero] * (WINDOW - 1), jnp.zeros((b,), jnp.int32))
-        state, _ = jax.lax.scan(warm_step, state, obs[:WINDOW])
-        x, (pp, pv, vv), X, Y, D, count = state
-    P = {key: zero for key in pairs} | {(0, 0): pp, (1, 1): pp, (0, 2): pv, (1, 3): pv, (2, 2): vv, (3, 3): vv}
-    state, _ = jax.lax.scan(step, (x, P, uniform, X, Y, D, count), obs[WINDOW:])
-    return jnp.stack(state[2])
 
 
 def pretrained_names() -> list[str]:
