@@ -115,3 +115,18 @@ def test_predict_reads_eth_ucy_text_and_writes_csv_and_json(tmp_path, capsys):
     assert src.read_bytes() == before
     code, _, err = run(capsys, "predict", "--input", str(src), "--out", str(tmp_path / "p.txt"))
     assert code == 1 and "*.csv or *.json" in err
+
+
+def test_a_reader_that_stops_reading_gives_no_traceback(tmp_path):
+    # `sfmnn ... | head`: the pipe is closed before the command prints; it exits 141 (128 + SIGPIPE)
+    # without a traceback, and its output file is complete
+    out = tmp_path / "d.safetensors"
+    child = subprocess.Popen([sys.executable, "-m", "sfmnn.cli", "simulate", "open", "--sims", "2", "--out", str(out),
+                              "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    child.stdout.close()  # long before the child has imported jax and simulated
+    err = child.stderr.read().decode()
+    assert child.wait(timeout=120) == 141, err
+    assert "Traceback" not in err and "Error" not in err
+    from sfmnn.dataset import load_dataset
+
+    assert load_dataset(out).positions.shape[0] == 2

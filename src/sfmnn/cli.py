@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import os
 import signal
 import sys
 import threading
@@ -373,6 +374,15 @@ def _terminate(signum, frame):
     raise KeyboardInterrupt
 
 
+def _drop_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush cannot raise again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout without a file descriptor (replaced in-process)
+        pass
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     in_main_thread = threading.current_thread() is threading.main_thread()
@@ -385,6 +395,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"sfmnn {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # whoever read our output stopped reading (`sfmnn ... | head`): no traceback
+        _drop_stdout()
+        return 141  # 128 + SIGPIPE, as a shell reports a command killed by it
     finally:
         if in_main_thread:
             signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
