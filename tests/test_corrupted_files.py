@@ -343,9 +343,7 @@ def test_data_verify_names_each_damaged_file_and_changes_none(capsys, tmp_path):
     shutil.copyfile(CORPUS / "eth_comma.txt", extra)
     (tmp_path / "hotel" / "test" / "biwi_hotel.txt").mkdir(parents=True)  # a folder where a file should be
     before = {p: sha256(p) for p in (truncated, extra)}
-    with pytest.raises(SystemExit) as done:  # verify reports its problems on stdout and exits 1
-        main(["data", "verify", "eth-ucy", str(tmp_path)])
-    code = done.value.code
+    code = main(["data", "verify", "eth-ucy", str(tmp_path)])  # reports its problems on stdout, exit code 1
     out, err = capsys.readouterr()
     lines = out.splitlines()
     assert code == 1 and err == "" and len(lines) == 74 + 1

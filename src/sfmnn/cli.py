@@ -254,15 +254,14 @@ def cmd_data_download(args) -> None:
     _emit(args, report, f"{folder}: {report['downloaded']} files downloaded, {report['skipped']} already there and verified")
 
 
-def cmd_data_verify(args) -> None:
+def cmd_data_verify(args) -> int:
     from sfmnn.datasets.download import resolve_data_dir, verify
 
     folder = resolve_data_dir(args.dir)
     problems = verify(folder)
     _emit(args, {"dir": str(folder), "ok": not problems, "problems": problems},
           "\n".join(problems) if problems else f"{folder}: every ETH/UCY benchmark file present and verified")
-    if problems:
-        raise SystemExit(1)
+    return 1 if problems else 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -388,7 +387,7 @@ def main(argv=None) -> int:
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
     try:
-        args.func(args)
+        code = args.func(args)  # None (success) or the exit code a command chose
     except SfmnnError as exc:
         print(f"sfmnn {args.command}: error: {exc}", file=sys.stderr)
         return 1
@@ -401,7 +400,7 @@ def main(argv=None) -> int:
     finally:
         if in_main_thread:
             signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
-    return 0
+    return code or 0
 
 
 if __name__ == "__main__":
