@@ -61,8 +61,9 @@ def gpb1(spec: NetSpec, filtered: bool, warm_linear: bool, params, accel_scale, 
     and h = dt^2/2. Hence the merge in closed form (mu sums to 1): x = F x + G a + K (nu_0 - h a),
     a = sum_j mu_j a_j, and P = P_upd + C A C', C = G - h K (4, 2), A = sum_j mu_j (a_j - a)(a_j - a)'.
     Equal to goals.py's per-mode sums in exact arithmetic (goals.py: Joseph form; here P - K H P), and
-    about 3x fewer operations: XLA's CPU backend recomputes shared cheap subexpressions in every
-    output's fused loop, so the step's cost is set by how much each output depends on.
+    cheaper: XLA's CPU backend recomputes shared cheap subexpressions in every output's fused loop,
+    so the step's cost is set by how much each output depends on (measured for 1000 pedestrians,
+    3 goals, 3.2 s: 3.4 ms with the per-mode sums, 2.7 ms in closed form, docs/benchmarks.md).
     obs (G, 2, B) m; goal (B, K, 2) m in the same frame, or nav and plan (B, K) for walls.
     warm_linear: every pedestrian is observed at each of the first 10 steps, so the warm-up is the
     fixed linear map of `warmup_map` (one small product instead of 10 filter steps).
