@@ -133,3 +133,13 @@ def test_bad_input_is_rejected_with_a_clear_message():
         array_samples(np.zeros((1, 12, 2)), np.array([12]), direction="goal")
     with pytest.raises(InputError, match="unknown direction"):
         array_samples(np.zeros((1, 12, 2)), np.array([12]), direction="north")
+
+
+@pytest.mark.parametrize("positions, length, words", [
+    ([[["a", "b"]] * 12], [12], "positions must be numbers"),
+    (np.zeros((1, 12, 2)), [11.5], "length must be whole numbers"),
+    (np.zeros((1, 12, 2)), [object()], "length must be whole numbers"),
+])
+def test_array_samples_refuses_what_is_not_numbers(positions, length, words):
+    with pytest.raises(InputError, match=words):
+        array_samples(positions, length)

@@ -119,8 +119,14 @@ def array_samples(
     positions: (S, T, 2) m, finite for the first length[s] samples of run s; length: (S,) int.
     direction "motion": e_d = dp1/|dp1|; "goal": e_d from `nav` toward goal (S, 2) m (walls = nav.walls).
     """
-    positions = np.asarray(positions, dtype=np.float32)
-    length = np.asarray(length)
+    try:
+        positions = np.asarray(positions, dtype=np.float32)
+        length = np.asarray(length)
+        whole = np.issubdtype(length.dtype, np.integer)
+    except (TypeError, ValueError):
+        raise InputError("positions must be numbers, an (S, T, 2) array in m, and length whole numbers (S,)") from None
+    if not whole and length.size:
+        raise InputError(f"length must be whole numbers (samples per run), got dtype {length.dtype}")
     if positions.ndim != 3 or positions.shape[2] != 2 or length.shape != positions.shape[:1]:
         raise InputError(f"positions must be (S, T, 2) with length (S,), got {positions.shape} and {length.shape}")
     if length.size and (length.min() < 0 or length.max() > positions.shape[1]):
