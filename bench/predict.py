@@ -2,9 +2,9 @@
 the same network written plainly in eager PyTorch, all measured in one run (issue 6).
 
 Workload: N pedestrians (1, 10, 100, 1000) walking straight at 0.8-1.6 m/s with 2 cm noise, each
-observed as 8 samples 0.4 s apart (the ETH/UCY observation, 3.2 s; resampled to 0.1 s by the
+observed as 8 samples 0.4 s apart (the ETH/UCY observation, spanning 2.8 s; resampled to 0.1 s by the
 predictor), predicted 4.8 s ahead at 0.1 s: Net1 without goals, Net2 with 3 goals shared by all
-(per-goal rollouts plus the GPB1 goal filter over the 3.2 s), and, with --walls, Net2 with the 4
+(per-goal rollouts plus the GPB1 goal filter over the 2.8 s), and, with --walls, Net2 with the 4
 goals of the `cross` scene and its 12 walls. Every call gets fresh positions (the same arrays'
 shapes: a control loop). Times: median wall time per call after warm-up (compilation), the
 implementations interleaved in `--rounds` rounds so that a change of load hits all alike.
