@@ -17,6 +17,7 @@ from corrupting import (CORPUS, PRETRAINED, check_message, edit_sfmnn_header, ed
 from sfmnn.cli import main
 from sfmnn.dataset import load_dataset
 from sfmnn.datasets.eth_ucy import read_benchmark, read_obsmat
+from sfmnn.datasets.download import MANIFEST
 from sfmnn.errors import DataFileError
 from sfmnn.model import Model, load_model, save_model
 from sfmnn.predictor_io import read_csv, read_histories
@@ -262,8 +263,10 @@ def test_a_model_saved_by_hand_without_metrics_or_mass_loads_and_inspects(good, 
 
 def cli_refuses(capsys, argv, path, line, words, inputs):
     """`sfmnn argv` exits 1 with one stderr line `sfmnn <cmd>: error: <path>[:line]: ...words...`, nothing
-    on stdout, and the input files unchanged."""
+    on stdout, the input files unchanged and nothing new beside them."""
     before = {p: sha256(p) for p in inputs}
+    beside = lambda: sorted(q for p in inputs for q in p.parent.rglob("*"))  # noqa: E731
+    listed = beside()
     code = main([str(a) for a in argv])
     out, err = capsys.readouterr()
     assert (code, out) == (1, ""), err
@@ -271,6 +274,7 @@ def cli_refuses(capsys, argv, path, line, words, inputs):
     assert err.startswith(prefix) and err.endswith("\n") and err.count("\n") == 1, err[:500]
     assert words in check_message(err[len(prefix) : -1], path, line)
     assert {p: sha256(p) for p in inputs} == before
+    assert beside() == listed
 
 
 def nothing_in(folder):
@@ -346,7 +350,7 @@ def test_data_verify_names_each_damaged_file_and_changes_none(capsys, tmp_path):
     code = main(["data", "verify", "eth-ucy", str(tmp_path)])  # reports its problems on stdout, exit code 1
     out, err = capsys.readouterr()
     lines = out.splitlines()
-    assert code == 1 and err == "" and len(lines) == 74 + 1
+    assert code == 1 and err == "" and len(lines) == len(MANIFEST) + 1  # every manifest file missing or damaged, and mine.txt
     assert "eth/test/biwi_eth.txt: 52 bytes, expected 116970" in lines
     assert "hotel/test/biwi_hotel.txt: not a regular file" in lines
     assert any(line.startswith("eth/test/mine.txt: not in the manifest") for line in lines)

@@ -39,7 +39,7 @@ TIMEOUT = 60  # s for a child to reach its stop, or to end once killed
 # Runs sfmnn.cli.main with the fault in $SFMNN_TEST_FAULT (JSON): {"write": NAME, "nth": k} stops in the middle
 # of the k-th write of NAME (into its temporary, or into NAME were it written in place), {"replaced": NAME}
 # just after the rename onto NAME; either touches "marker" and sleeps there. {"slow": s} sleeps s after
-# every checkpoint.
+# every checkpoint. {"started": PATH} touches PATH once the imports are done, right before main().
 DRIVER = r"""
 import builtins, json, os, sys, time
 from pathlib import Path
@@ -93,6 +93,8 @@ def slow_save(*args):
     time.sleep(fault.get("slow", 0))
 sfmnn.train._save_checkpoint = slow_save
 
+if "started" in fault:
+    Path(fault["started"]).touch()
 sys.exit(main(sys.argv[1:]))
 """
 
@@ -148,9 +150,11 @@ def saved_epochs(path: Path) -> int:
     return load_checkpoint(path)[1]["epoch"] if path.exists() else 0
 
 
-def check_folder(folder: Path, complete: dict, temporaries_allowed: bool) -> list[Path]:
-    """Every file in folder is one of `complete` (name -> loader), loads completely, or is a temporary
-    `.NAME.tmp-PID` of one of them that its loader rejects; returns the temporaries."""
+def check_folder(folder: Path, complete: dict, temporaries_allowed: bool, cut_off: bool = False) -> list[Path]:
+    """Every file in folder is one of `complete` (name -> loader) and loads completely, or is a hidden
+    temporary `.NAME.tmp-PID` of one of them; returns the temporaries. cut_off: the kill came halfway
+    through a write, so every temporary must be rejected by its loader (a kill at a random moment may
+    also leave one written to the end, just not yet renamed: harmless, its name is not NAME)."""
     temporaries = []
     for f in sorted(folder.iterdir()):
         if f.name in complete:
@@ -160,8 +164,9 @@ def check_folder(folder: Path, complete: dict, temporaries_allowed: bool) -> lis
         assert owner is not None, f"stray file {f.name} in {sorted(p.name for p in folder.iterdir())}"
         assert temporaries_allowed, f"temporary {f.name} left behind by a kill that could clean up"
         assert f.name.split(".tmp-")[1].isdigit()
-        with pytest.raises(DataFileError):
-            complete[owner](f)  # a cut-off temporary can never pass for the file
+        if cut_off:
+            with pytest.raises(DataFileError):
+                complete[owner](f)  # a cut-off temporary can never pass for the file
         temporaries.append(f)
     return temporaries
 
@@ -218,7 +223,8 @@ def test_train_killed_again_and_again_resumes_to_the_weights_of_an_uninterrupted
         time.sleep(rng.uniform(0.0, 0.25))
         code, _ = kill(proc, signal.SIGKILL)
         assert code == -signal.SIGKILL
-        check_folder(folder, loaders, temporaries_allowed=True)
+        for f in check_folder(folder, loaders, temporaries_allowed=True):
+            f.unlink()  # a kill inside a checkpoint write leaves its temporary; later steps count them afresh
         assert not out.exists()
         assert killed_at + 2 <= saved_epochs(ckpt) < EPOCHS
         killed_at = saved_epochs(ckpt)
@@ -230,7 +236,7 @@ def test_train_killed_again_and_again_resumes_to_the_weights_of_an_uninterrupted
             assert code == -signal.SIGKILL
         else:
             assert code == 130 and err == "sfmnn train: interrupted\n", (sig, code, err)
-        left = check_folder(folder, loaders, temporaries_allowed=sig == signal.SIGKILL)
+        left = check_folder(folder, loaders, temporaries_allowed=sig == signal.SIGKILL, cut_off=True)
         assert len(left) == (sig == signal.SIGKILL)
         assert saved_epochs(ckpt) == killed_at and not out.exists()
         for f in left:
@@ -239,7 +245,7 @@ def test_train_killed_again_and_again_resumes_to_the_weights_of_an_uninterrupted
     # 5. SIGKILL halfway through writing the model, after the last epoch: the checkpoint holds all epochs
     code, _ = stop_and_kill(resume, {"write": out.name, "nth": 1}, signal.SIGKILL, marker)
     assert code == -signal.SIGKILL
-    assert len(check_folder(folder, loaders, temporaries_allowed=True)) == 1
+    assert len(check_folder(folder, loaders, temporaries_allowed=True, cut_off=True)) == 1
     assert not out.exists() and saved_epochs(ckpt) == EPOCHS
 
     # 6. SIGKILL right after the model is complete, before the checkpoint is removed
@@ -352,13 +358,16 @@ def test_simulate_killed_leaves_no_partial_dataset(tmp_path):
             assert code == -signal.SIGKILL
         else:
             assert code == 130 and err == "sfmnn simulate: interrupted\n", (code, err)
-        left = check_folder(folder, loaders, temporaries_allowed=sig == signal.SIGKILL)
+        left = check_folder(folder, loaders, temporaries_allowed=sig == signal.SIGKILL, cut_off=True)
         assert not out.exists() and len(left) == (sig == signal.SIGKILL)
         for f in left:
             f.unlink()
-    # SIGKILL at a seeded random moment, most likely while simulating: the dataset is whole or absent
-    proc = start(argv, {})
-    time.sleep(np.random.default_rng(8).uniform(0.2, 0.8))
+    # SIGKILL at a seeded random moment after the child's imports (compiling, simulating or writing): the
+    # dataset is whole or absent
+    started = tmp_path / "started"
+    proc = start(argv, {"started": str(started)})
+    wait_for(proc, started.exists, "the end of its imports")
+    time.sleep(np.random.default_rng(8).uniform(0.0, 0.5))
     if proc.poll() is None:
         proc.send_signal(signal.SIGKILL)
     proc.communicate(timeout=TIMEOUT)

@@ -115,3 +115,11 @@ def test_unwritable_destinations(tmp_path):
         io.check_writable(blocker / "sub" / "out.safetensors")
     with pytest.raises(InputError, match="is a folder"):
         io.check_writable(tmp_path)
+
+
+def test_the_early_check_creates_nothing_and_the_write_creates_the_folder(tmp_path):
+    target = tmp_path / "new" / "deeper" / "out.bin"
+    assert io.check_writable(target) == target
+    assert list(tmp_path.iterdir()) == []  # a command refused after the check leaves no empty folder
+    io.atomic_write(target, b"data")
+    assert target.read_bytes() == b"data" and sorted(p.name for p in target.parent.iterdir()) == ["out.bin"]

@@ -2,7 +2,7 @@
 
 1. The wall exponential is capped (physics.MAX_EXPONENT): a pedestrian deep inside a wall, on its line, at
    a segment end or on a zero-length segment feels a finite force, |f| = A exp(min(r / B, 60)) on the wall;
-   the network's wall term w_A exp(d_w / w_B) is at most exp(w_A) since d_w >= 0. Gradients of the
+   the network's wall term exp(w_A - d_w / exp(w_B)) is at most exp(w_A) since d_w >= 0. Gradients of the
    training loss w.r.t. Net2's weights and the window are finite there (also for extreme weights), and so
    are those of the physical force w.r.t. position and velocity at the paper's B = 0.08 m. The wall
    normal is a unit vector however close to the wall (it was not within 1e-6 m: geometry.py).
@@ -109,8 +109,10 @@ def test_wall_force_inside_a_wall_is_capped_and_finite(name, p, walls, B):
 @pytest.mark.parametrize("where", ["middle", "end", "post"])
 def test_normal_is_a_unit_vector_a_hair_off_the_wall(off, where):
     """Within 1e-6 m of a wall the normal was divided by the EPS-smoothed distance: |n| = 1.6 at 2e-9 m."""
-    p = {"middle": [0.0, off], "end": [1.0 + off, 0.0], "post": [0.5, 0.5 + off]}[where]
-    walls = POST if where == "post" else WALL
+    # the wall end and the post at the origin, so that float32 keeps offsets down to 1e-9 m
+    p = {"middle": [0.0, off], "end": [off, 0.0], "post": [0.0, off]}[where]
+    walls = {"middle": WALL, "end": WALL - WALL[0, 1], "post": POST - POST[0, 0]}[where]
+    assert off == 0 or np.float32(p).any()  # the offset survived float32
     d, n = distances_normals(jnp.asarray(p, jnp.float32), jnp.asarray(walls, jnp.float32))
     np.testing.assert_allclose(np.linalg.norm(np.asarray(n), axis=-1), 1.0, rtol=1e-6)
     assert 0.0 <= float(d[0]) <= off * (1 + 1e-5) + 1e-7
@@ -195,6 +197,7 @@ def test_goal_reached_gives_zero_direction(walls):
     nav = build_navigator(walls)
     p = jnp.array([[2.0, 2.0], [0.0, 0.0], [0.5, 0.5], [2.0, 2.0], [2.0, 2.0]], jnp.float32)  # free, on walls
     goal = p + jnp.array([[0.0, 0.0]] * 3 + [[1e-10, 0.0], [1e-3, 0.0]], jnp.float32)  # reached, reached, 1 mm
+    assert goal[3, 0] == p[3, 0]  # 1e-10 m is below float32's resolution at 2 m: that goal is reached too
     e_d = np.asarray(desired_direction(nav, p, goal))
     np.testing.assert_array_equal(e_d[:4], 0.0)
     np.testing.assert_allclose(np.linalg.norm(e_d[4]), 1.0, rtol=1e-6)

@@ -26,7 +26,7 @@ from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 import sfmnn
-from sfmnn.errors import SfmnnError
+from sfmnn.errors import InputError, SfmnnError
 from sfmnn.features import STILL, WINDOW, Features, array_samples, window_features
 from sfmnn.geometry import closest_points, distances_normals
 from sfmnn.goals import GoalConfig, make_estimator, net2_mode, sfm_mode
@@ -323,7 +323,7 @@ def test_wall_distance_and_normal_on_and_inside_walls(w, p_count, seed, offset, 
     s = np.clip(np.sum((P - A) * U, -1) / np.maximum(np.sum(U * U, -1), 1e-300), 0, 1)
     ref = np.linalg.norm(P - (A + s[..., None] * U), axis=-1)
     scale = np.abs(walls).max() + np.abs(p).max()
-    tol = 1e-5 + 8 * EPS32 * scale
+    tol = 1e-5 + EPS32 * scale  # ~1 float32 ulp of the coordinates: 0.24 m at 1e6 m (worst seen 0.044 m)
     assert (d >= 0).all() and np.abs(d - ref).max() <= tol
     np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1.0, atol=1e-5)  # unit, also on the wall
     np.testing.assert_allclose(np.sum((P - c) * n, -1), d, atol=tol)  # the normal points toward p
@@ -520,19 +520,13 @@ def test_goal_estimator_batch_run_follows_the_documented_rules(models, cross, t,
     _check_goal_rules(est, track.state, track.probabilities, obs, steps=12)
 
 
-@settings(max_examples=examples(10))
-@given(which=st.sampled_from(["m", "tau", "v_d"]), value=st.sampled_from([np.inf, np.nan]))
-def test_sfm_mode_with_non_finite_parameters_is_rejected_or_finite(cross, which, value):
+@pytest.mark.parametrize("which", ["m", "tau", "v_d"])
+@pytest.mark.parametrize("value", [np.inf, np.nan, 0.0, -1.0])
+def test_sfm_mode_refuses_parameters_that_are_not_finite_and_positive(which, value):
     args = {"m": np.full(3, 70.0), "tau": np.full(3, 0.6), "v_d": np.full(3, 1.3)}
     args[which][1] = value  # pedestrian 1's parameter
-    mode, error = outcome(lambda: sfm_mode(**args))
-    if error is not None:
-        return
-    est = make_estimator(cross[1], cross[0].goal_points, mode, GoalConfig(stop_mode=True))  # compiled above
-    state = est.init(3)
-    for k in range(WINDOW + 1):
-        state = est.update(state, np.array([[0.0, -6.0 + 0.1 * k]] * 3, np.float32))
-    assert finite(state.mu, state.x)
+    with pytest.raises(InputError, match="finite and > 0"):
+        sfm_mode(**args)
 
 
 # ---------------------------------------------------------------------------------------------

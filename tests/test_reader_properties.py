@@ -184,8 +184,11 @@ def test_csv_round_trip_and_the_damaged_line_is_named(work, rows, order, ending,
         got = read_csv(path, history=None)
         check_result(got)
         assert sorted(got.ids.tolist()) == sorted({r[0].strip() for r in rows})
-        count = {pid: sum(r[0].strip() == pid for r in rows) for pid in got.ids}
-        assert [int((~np.isnan(got.times[i])).sum()) for i in range(len(got))] == [count[p] for p in got.ids]
+        for i, pid in enumerate(got.ids):  # every sample back, exactly (repr round-trips a float)
+            mine = sorted((t, x, y) for p, t, x, y in rows if p.strip() == pid)
+            kept = ~np.isnan(got.times[i])
+            theirs = sorted(zip(got.times[i][kept].tolist(), *got.positions[i][kept].T.tolist()))
+            assert theirs == mine, pid
     else:
         with pytest.raises(DataFileError) as info:
             read_csv(path, history=None)
@@ -219,7 +222,14 @@ def test_damaged_sfmnn_files(work, kind, in_header, ops):
     data = _mutate(blob, ops)
     path = work[0] / f"damaged_{kind}.safetensors"
     path.write_bytes(data)
-    outcome(kind, path, data)
+    result = outcome(kind, path, data)
+    if result is not None:  # the tensors carry a checksum: whatever loads holds the very same tensors
+        good = READERS[kind](work[1][kind])
+        if kind == "model":
+            assert all(np.array_equal(result.params[k], good.params[k]) for k in good.params)
+        else:
+            assert all(np.array_equal(getattr(result, k), getattr(good, k), equal_nan=True)
+                       for k in ("positions", "velocities", "f_o", "f_w", "a_o", "a_w", "m", "tau", "v_d", "length"))
 
 
 def _paths(tree, prefix=()):
@@ -264,7 +274,8 @@ def test_edited_metadata(work, kind, data, delete):
     NaN or inf, which a model's checksum cannot hold)."""
     good = work[1][kind]
     _, meta = io.load(good, kind, 1)
-    path_in_meta = data.draw(st.sampled_from(_paths(meta)), label="path")
+    # (not the model's own checksum: resealing would overwrite that edit and test nothing)
+    path_in_meta = data.draw(st.sampled_from([p for p in _paths(meta) if p[0] != "meta_sha256"]), label="path")
     value = data.draw(JSON if kind == "model" else JSON | st.sampled_from([np.nan, np.inf, -np.inf]), label="value")
     change = lambda m: _replace(m, path_in_meta, value, delete)  # noqa: E731
     if kind == "dataset":

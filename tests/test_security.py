@@ -107,8 +107,17 @@ def _refused(kind, path, words):
 @pytest.mark.parametrize("kind", ["dataset", "model"])
 @pytest.mark.parametrize("dtype", ["O", "object", "<f4", "BF16", "F8_E4M3", "F4"])
 def test_a_header_declaring_an_unknown_or_unloadable_dtype_is_refused(good, tmp_path, kind, dtype):
+    # the shape is widened so that the declared bytes still match the data: the dtype alone is refused
+    itemsize = {"BF16": 2, "F8_E4M3": 1, "F4": 0.5}.get(dtype)
+
+    def retype(entry, size):
+        assert entry["dtype"] in ("F32", "I32")  # 4 bytes an item
+        if itemsize:
+            entry["shape"][-1] = int(entry["shape"][-1] * 4 / itemsize)
+        entry["dtype"] = dtype
+
     path = tmp_path / "odd.safetensors"
-    path.write_bytes(edit_tensor_entry(good[kind].read_bytes(), lambda entry, size: entry.update(dtype=dtype)))
+    path.write_bytes(edit_tensor_entry(good[kind].read_bytes(), retype))
     _refused(kind, path, "corrupt or truncated tensor data")
 
 

@@ -108,6 +108,8 @@ def cmd_train(args) -> None:
 
 
 def _readout_text(info: dict) -> str:
+    from sfmnn.io import is_number
+
     r, sim = info["readout"], info["readout"].get("simulated") or {}
 
     def rng(key, unit):
@@ -125,7 +127,7 @@ def _readout_text(info: dict) -> str:
     curve = r["curve"]
     lines.append("v_d by observed speed: " + ", ".join(f"{s:.1f}->{v:.2f}" for s, v in zip(curve["speed"][::3], curve["v_d"][::3])) + " m/s")
     m = info["metrics"]
-    if all(isinstance(m.get(k), (int, float)) for k in ("train_mse", "val_mse", "paper_train_mse")):  # none if saved by hand
+    if all(is_number(m.get(k)) for k in ("train_mse", "val_mse", "paper_train_mse")):  # none if saved by hand
         lines.append(f"train MSE {m['train_mse']:.3g}, validation MSE {m['val_mse']:.3g} {m.get('units', '')} (paper: {m['paper_train_mse']:.3g})")
     return "\n".join(lines)
 
@@ -212,7 +214,7 @@ def _points(text: str | None, what: str):
 
 def cmd_predict(args) -> None:
     from sfmnn.io import check_writable
-    from sfmnn.predictor import Predictor, pretrained_names
+    from sfmnn.predictor import Predictor
     from sfmnn.predictor_io import read_histories, write_prediction
 
     is_file = args.model.endswith(".safetensors") or Path(args.model).exists()

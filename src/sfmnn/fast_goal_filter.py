@@ -8,8 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from sfmnn.features import WINDOW
-from sfmnn.fast_rollout import net_terms, safe_len, wall_push
-from sfmnn.geometry import EPS
+from sfmnn.fast_rollout import goal_direction, net_terms, safe_len, wall_push
 from sfmnn.goals import default_transition
 from sfmnn.navigation import desired_direction
 from sfmnn.nets import NetSpec
@@ -77,12 +76,7 @@ def gpb1(spec: NetSpec, filtered: bool, warm_linear: bool, params, accel_scale, 
         """Each mode's force per unit mass [(ax, ay)] * K at the merged position."""
         s, ux, uy = net_terms(params, X, Y, D)
         if nav is None:
-            e = []
-            for m in range(k):
-                dx, dy = goal[:, m, 0] - x[0], goal[:, m, 1] - x[1]
-                norm = jnp.sqrt(dx * dx + dy * dy)
-                inv = jnp.where(norm > EPS, 1.0 / jnp.maximum(norm, EPS), 0.0)
-                e.append((dx * inv, dy * inv))
+            e = [goal_direction(goal[:, m, 0] - x[0], goal[:, m, 1] - x[1]) for m in range(k)]
         else:
             ed = desired_direction(nav, jnp.stack([x[0], x[1]], -1)[:, None], plan)  # (B, K, 2)
             e = [(ed[:, m, 0], ed[:, m, 1]) for m in range(k)]

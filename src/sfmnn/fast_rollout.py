@@ -17,9 +17,17 @@ UNROLL = 8  # rollout steps per loop iteration (measured best of 1, 4, 8, 16, 48
 
 
 def safe_len(dx, dy):
+    """Length of steps (dx, dy) (R,) m, 0 below features.STILL (finite gradient), and whether above it."""
     n2 = dx * dx + dy * dy
     moving = n2 > STILL * STILL
     return jnp.sqrt(jnp.where(moving, n2, 1.0)) * moving, moving
+
+
+def goal_direction(dx, dy):
+    """Unit vector along (dx, dy) (R,) m, toward a goal in open space; zero at the goal."""
+    norm = jnp.sqrt(dx * dx + dy * dy)
+    inv = jnp.where(norm > EPS, 1.0 / jnp.maximum(norm, EPS), 0.0)
+    return dx * inv, dy * inv
 
 
 def net_terms(params, X, Y, D):
@@ -84,10 +92,7 @@ def rollout_paths(spec: NetSpec, params, window, goal, off, nav, plan, accel_sca
             inv = jnp.where(moving, 1.0 / jnp.where(moving, norm, 1.0), 0.0)
             ex, ey = dx * inv, dy * inv
         elif nav is None:  # open space: straight at the goal, zero at it
-            dx, dy = gx - px0, gy - py0
-            norm = jnp.sqrt(dx * dx + dy * dy)
-            inv = jnp.where(norm > EPS, 1.0 / jnp.maximum(norm, EPS), 0.0)
-            ex, ey = dx * inv, dy * inv
+            ex, ey = goal_direction(gx - px0, gy - py0)
         else:
             e = desired_direction(nav, here, flat_plan)
             ex, ey = e[:, 0], e[:, 1]

@@ -20,7 +20,7 @@ import numpy as np
 
 from sfmnn.dataset import Dataset
 from sfmnn.errors import InputError
-from sfmnn.geometry import distances_normals
+from sfmnn.geometry import check_walls, distances_normals
 from sfmnn.navigation import Navigator, desired_direction
 
 WINDOW = 10  # n: samples per observation window
@@ -142,14 +142,7 @@ def array_samples(
         walls = nav.walls
     elif direction != "motion":
         raise InputError(f"unknown direction {direction!r}; expected 'motion' or 'goal'")
-    walls = np.zeros((0, 2, 2), np.float32) if walls is None else np.asarray(walls, np.float32)
-    if walls.size == 0:
-        walls = walls.reshape(0, 2, 2)
-    if walls.ndim != 3 or walls.shape[1:] != (2, 2):
-        raise InputError(f"walls must have shape (W, 2, 2) (segment end points, m), got {walls.shape}")
-    if not np.isfinite(walls).all():
-        raise InputError(f"wall segment {int(np.argwhere(~np.isfinite(walls))[0, 0])} is not finite")
-    walls = jnp.asarray(walls)
+    walls = jnp.asarray(check_walls(walls), jnp.float32)
     run, t = valid_times(length)
     windows = positions[run[:, None], t[:, None] + np.arange(1 - WINDOW, 1)]
     finite = np.isfinite(windows).all(axis=(1, 2))

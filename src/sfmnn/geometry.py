@@ -6,8 +6,28 @@ the query points, so one call serves any number of pedestrians, simulations and 
 """
 
 import jax.numpy as jnp
+import numpy as np
+
+from sfmnn.errors import InputError
 
 EPS = 1e-9  # m; below this a length counts as zero
+
+
+def check_walls(walls) -> np.ndarray:
+    """User-given walls as a float64 (W, 2, 2) array in m (W may be 0; None: no walls), or InputError."""
+    if walls is None:
+        return np.zeros((0, 2, 2))
+    try:
+        w = np.asarray(walls, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError("walls must be numbers: a (W, 2, 2) array of segment end points in m") from None
+    if w.size == 0:
+        return w.reshape(0, 2, 2)
+    if w.ndim != 3 or w.shape[1:] != (2, 2):
+        raise InputError(f"walls must have shape (W, 2, 2) (segment start and end points, m), got {w.shape}")
+    if not np.isfinite(w).all():
+        raise InputError(f"walls must be finite, segment {int(np.argwhere(~np.isfinite(w))[0][0])} is not")
+    return w
 
 
 def _parts(p, walls):

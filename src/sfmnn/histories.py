@@ -1,22 +1,10 @@
 """Pedestrian histories made into network input for the Predictor (numpy, float64).
 
-Every pedestrian's history is made into the network's input the same way: its valid samples
-(finite x and y, finite time) sorted by time (of samples with equal time stamps the one given last
-counts), shifted to its own last position (so 1e6 m coordinates keep float32 precision: the network
-only ever sees metres around the pedestrian), and linearly resampled onto the model's 0.1 s grid
-ending at its last sample; the last 10 grid samples are the window. Then one rule answers for each
-pedestrian (its status, checked in this order; sfmnn.predictor says what each one predicts):
-
-    "empty"   no valid sample
-    "short"   one valid sample
-    "stale"   last sample more than `max_gap` s before the reference time
-    "still"   average speed over the window below `still_speed` m/s
-    "padded"  less than the window's 0.9 s observed: the window is completed backwards at the
-              average velocity of what was observed
-    "ok"      a full window
-
-The reference time t0 is the latest valid sample over all pedestrians. Bad input raises InputError
-with one line naming what was wrong.
+`prepare` validates positions and time stamps, sorts each pedestrian's valid samples, shifts them to
+its own last position, resamples them onto the model's 0.1 s grid (the window: the last 10 samples;
+the grid: the longer history the goal filter runs over) and gives each pedestrian its status. The
+rules, in the order they are checked, and what each status predicts: sfmnn.predictor's docstring
+(the one place they are written down). Bad input raises InputError with one line naming what was wrong.
 """
 
 import math
@@ -75,7 +63,7 @@ def _sample_times(n: int, t: int, dt, times, model_dt: float) -> tuple[np.ndarra
 
 
 def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float, still_speed: float) -> PreparedHistories:
-    """Validate and resample; see the module docstring for the rules."""
+    """Validate and resample (the rules: sfmnn.predictor's docstring)."""
     try:
         pos = np.asarray(positions, dtype=np.float64)
     except (TypeError, ValueError):
@@ -119,7 +107,7 @@ def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float
 
 
 def _finish(origin, window, grid, lag, padded, count, t0, model_dt, max_gap, still_speed) -> PreparedHistories:
-    """Each pedestrian's rule (module docstring), and the arrays for the network."""
+    """Each pedestrian's rule (sfmnn.predictor's docstring), and the arrays for the network."""
     n = origin.shape[0]
     speed = np.hypot(*(window[:, 0] - window[:, -1]).T) / ((WINDOW - 1) * model_dt)
     status = np.full(n, OK, np.int8)

@@ -38,7 +38,7 @@ def atomic_write(path, data: bytes) -> Path:
     outright (SIGKILL, power loss) can leave the hidden temporary `.NAME.tmp-PID` behind, which no loader takes
     for NAME; an exception, Ctrl-C or SIGTERM (see cli.main) removes it.
     """
-    path = check_writable(path)
+    path = check_writable(path, create=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         with open(tmp, "wb") as f:
@@ -55,19 +55,23 @@ def atomic_write(path, data: bytes) -> Path:
     return path
 
 
-def check_writable(path) -> Path:
-    """Fail early, before long work, if `path` cannot be written (folder missing and not creatable, not writable)."""
+def check_writable(path, create: bool = False) -> Path:
+    """Fail early, before long work, if `path` cannot be written (a parent is a file, or the nearest
+    existing folder is not writable). Creates nothing unless `create` (the write itself: atomic_write),
+    so a command refused later leaves no empty folder behind."""
     path = Path(path)
     if path.is_dir():
         raise InputError(f"{path} is a folder; give a file name")
     if any(parent.exists() and not parent.is_dir() for parent in path.parents):
         raise InputError(f"cannot write {path}: {next(p for p in path.parents if p.exists() and not p.is_dir())} is not a folder")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create the folder {path.parent}: {exc.strerror}") from None
-    if not os.access(path.parent, os.W_OK):
-        raise InputError(f"cannot write into {path.parent}: permission denied")
+    if create:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"cannot create the folder {path.parent}: {exc.strerror}") from None
+    folder = next(p for p in (path.parent, *path.parent.parents) if p.exists())
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"cannot write into {folder}: permission denied")
     return path
 
 

@@ -56,6 +56,7 @@ import numpy as np
 from sfmnn.errors import InputError
 from sfmnn.fast_goal_filter import filter_consts, gpb1
 from sfmnn.fast_rollout import rollout_paths
+from sfmnn.geometry import check_walls
 from sfmnn.features import WINDOW
 from sfmnn.histories import EMPTY, STATUS, STILL_, PreparedHistories, prepare
 from sfmnn.model import Model, load_model
@@ -101,19 +102,8 @@ def _fail(message: str):
 
 
 def _check_walls(walls) -> np.ndarray | None:
-    if walls is None:
-        return None
-    try:
-        w = np.asarray(walls, dtype=np.float64)
-    except (TypeError, ValueError):
-        _fail("walls must be numbers: a (W, 2, 2) array of segment end points in m")
-    if w.size == 0:
-        return None
-    if w.ndim != 3 or w.shape[1:] != (2, 2):
-        _fail(f"walls must have shape (W, 2, 2) (segment start and end points, m), got {w.shape}")
-    if not np.isfinite(w).all():
-        _fail(f"walls must be finite, segment {int(np.argwhere(~np.isfinite(w))[0][0])} is not")
-    return w
+    w = check_walls(walls)
+    return w if len(w) else None
 
 
 def _check_goals(goals, n: int) -> np.ndarray | None:
@@ -381,8 +371,8 @@ def _filter_probabilities(pred: Predictor, hist: PreparedHistories, g: np.ndarra
     G = grid.shape[0]
     obs = np.zeros((G, 2, b), np.float32)  # padding rows: observed standing at 0 (dropped later)
     goal = np.zeros((b, k, 2), np.float32)
-    if walls is None:  # each pedestrian's own frame: goals per pedestrian
-        o, nav = pred._scene(None)
+    if walls is None:  # each pedestrian's own frame, straight at the goals
+        (_, nav), plan = pred._scene(None), None
         obs[:, :, :n] = grid.transpose(0, 2, 1)
         goal[:n] = g - hist.origin[:, None]
     else:  # the navigator's frame
@@ -393,14 +383,13 @@ def _filter_probabilities(pred: Predictor, hist: PreparedHistories, g: np.ndarra
         mode = goals_mod.net2_mode(pred.model)
         est = goals_mod.make_estimator(nav, goal, mode, cfg)
         return est.run(obs.transpose(2, 0, 1)).state.mu.T
-    if walls is None:  # open space: straight at the goals
-        plan = None
     consts = pred._consts.get((cfg, k)) or pred._consts.setdefault((cfg, k), filter_consts(cfg, k))
     warm_linear = G > WINDOW and not missing[:WINDOW].any()
     if G == WINDOW + 1:  # one step after the warm-up: as a one-step scan XLA ran it 4x slower than two
         obs = np.concatenate([obs, np.full((1, 2, b), np.nan, np.float32)])  # NaN: not observed
+    open_space = walls is None
     return gpb1(pred.spec, cfg.window == "filtered", warm_linear, pred._params, pred._scale, obs,
-                 goal if walls is None else None, nav if walls is not None else None, plan, consts)
+                goal if open_space else None, None if open_space else nav, plan, consts)
 
 
 def pretrained_names() -> list[str]:
