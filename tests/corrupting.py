@@ -8,13 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-import sfmnn
 from sfmnn import io
 from sfmnn.dataset import Dataset
 from sfmnn.scenes import make_scene
 
 CORPUS = Path(__file__).parent / "corpus"
-PRETRAINED = Path(sfmnn.__file__).parent / "pretrained"
 WALL = {"A": 1000.0, "B": 0.08, "r": 0.3, "k1": 0.0, "k2": 0.0}
 
 

@@ -11,7 +11,8 @@ import sys
 
 import numpy as np
 import pytest
-from corrupting import (CORPUS, PRETRAINED, check_message, edit_sfmnn_header, edit_tensor_entry, join_header,
+from common import PRETRAINED
+from corrupting import (CORPUS, check_message, edit_sfmnn_header, edit_tensor_entry, join_header,
                         resealed, sha256, small_dataset, split_header)
 
 from sfmnn.cli import main

@@ -40,18 +40,16 @@ import os
 import subprocess
 import sys
 from functools import partial
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from common import PRETRAINED, finite
 
-import sfmnn
 from sfmnn.features import STILL, WINDOW, motion_direction, window_features
 from sfmnn.geometry import distances_normals
 from sfmnn.goals import GoalConfig, make_estimator, net2_mode, sfm_mode
-from sfmnn.model import load_model
 from sfmnn.navigation import build_navigator, desired_direction
 from sfmnn.nets import NetSpec, apply, wall_term
 from sfmnn.physics import MAX_EXPONENT, WallParams, attraction_force, wall_force
@@ -59,7 +57,6 @@ from sfmnn.rollout import rollout
 from sfmnn.scenes import make_scene
 from sfmnn.train import batch_loss
 
-PRETRAINED = Path(sfmnn.__file__).parent / "pretrained"
 WALL = np.array([[[-1.0, 0.0], [1.0, 0.0]]])  # along x
 POST = np.array([[[0.5, 0.5], [0.5, 0.5]]])  # zero length
 WALLS = np.concatenate([WALL, [[[1.0, 0.0], [1.0, 2.0]]], POST])  # a corner at (1, 0) and a post
@@ -67,15 +64,6 @@ WALLS = np.concatenate([WALL, [[[1.0, 0.0], [1.0, 2.0]]], POST])  # a corner at 
 # inside the corner's body radius, a hair off the line (1e-7 m: the normal is still a unit vector)
 INSIDE = [("on_line", [0.0, 0.0], WALL), ("segment_end", [1.0, 0.0], WALL), ("zero_length", [0.5, 0.5], POST),
           ("corner", [0.9, 0.1], WALLS), ("hair_off", [0.0, 1e-7], WALL)]
-
-
-def finite(*trees) -> bool:
-    return all(np.isfinite(np.asarray(a)).all() for t in trees for a in jax.tree_util.tree_leaves(t))
-
-
-@pytest.fixture(scope="module")
-def models():
-    return {k: load_model(PRETRAINED / f"{k}.safetensors") for k in ("net1", "net2")}
 
 
 def _params(model):

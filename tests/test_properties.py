@@ -15,22 +15,20 @@ histories: random lags and per-pedestrian times), which are not repeated here.
 
 import math
 from functools import partial
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from budget import examples
+from common import finite
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
-import sfmnn
 from sfmnn.errors import InputError, SfmnnError
 from sfmnn.features import STILL, WINDOW, Features, array_samples, window_features
 from sfmnn.geometry import closest_points, distances_normals
 from sfmnn.goals import GoalConfig, make_estimator, net2_mode, sfm_mode
-from sfmnn.model import load_model
 from sfmnn.navigation import build_navigator
 from sfmnn.nets import NetSpec, apply, init
 from sfmnn.physics import MAX_EXPONENT, WallParams, wall_force
@@ -38,7 +36,6 @@ from sfmnn.predictor import STATUS, Predictor
 from sfmnn.rollout import rollout
 from sfmnn.scenes import make_scene
 
-PRETRAINED = Path(sfmnn.__file__).parent / "pretrained"
 N_SIZES = [0, 1, 3, 8]  # Predictor pads N to 8 (one compiled size); the compiled kernels get 0, 1, 3
 SMALL_N = [0, 1, 3]
 T_SIZES = [0, 1, 2, 5, 10, 15, 32]
@@ -75,10 +72,6 @@ def note_outcome(pred, error) -> None:
         event(f"status {status}")
 
 
-def finite(*arrays) -> bool:
-    return all(np.isfinite(np.asarray(a)).all() for a in arrays)
-
-
 def walks(rng, n, t, dt=0.1, speed=1.3, start_scale=3.0):
     """Random walks (n, t, 2) m: a start, a heading that wanders, speed about `speed` m/s."""
     heading = rng.uniform(0, 2 * np.pi, (n, 1)) + np.cumsum(rng.normal(0, 0.15, (n, t)), axis=1)
@@ -91,11 +84,6 @@ def random_walls(rng, w, scale=3.0):
     a = rng.uniform(-scale, scale, (w, 2))
     b = a + rng.uniform(-4, 4, (w, 2)) * (rng.random((w, 1)) > 0.25)
     return np.stack([a, b], axis=1)
-
-
-@pytest.fixture(scope="module")
-def models():
-    return {k: load_model(PRETRAINED / f"{k}.safetensors") for k in ("net1", "net2")}
 
 
 @pytest.fixture(scope="module")

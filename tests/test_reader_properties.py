@@ -13,7 +13,8 @@ import json
 import numpy as np
 import pytest
 from budget import examples
-from corrupting import PRETRAINED, check_message, edit_sfmnn_header, resealed, small_dataset, split_header, text_lines
+from common import PRETRAINED
+from corrupting import check_message, edit_sfmnn_header, resealed, small_dataset, split_header, text_lines
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from corrupting import PRETRAINED, check_message, edit_tensor_entry, join_header, resealed, sha256, small_dataset, split_header
+from common import PRETRAINED
+from corrupting import check_message, edit_tensor_entry, join_header, resealed, sha256, small_dataset, split_header
 from test_download import DATA, SERVED, Server, folder_handler, names, no_proxies  # noqa: F401 (fixture)
 
 from sfmnn.dataset import load_dataset
@@ -37,21 +38,29 @@ def _name(node) -> str:
 
 def unsafe(source: str, filename: str = "<src>") -> list[str]:
     """Every pickle import, code execution, shell or process call in the source, as 'file:line: what'."""
-    found = []
-    for node in ast.walk(ast.parse(source, filename)):
+    found, alias = [], {}  # alias: local name -> what it was imported as ("o" -> "os", "system" -> "os.system")
+    tree = ast.parse(source, filename)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            alias |= {a.asname: a.name for a in node.names if a.asname}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            alias |= {a.asname or a.name: f"{node.module}.{a.name}" for a in node.names}
+    for node in ast.walk(tree):
         where = f"{filename}:{getattr(node, 'lineno', 0)}"
         if isinstance(node, ast.Import):
             found += [f"{where}: import {a.name}" for a in node.names if a.name.split(".")[0] in FORBIDDEN_MODULES]
         elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] in FORBIDDEN_MODULES:
             found.append(f"{where}: from {node.module} import")
         elif isinstance(node, ast.Call):
-            name = _name(node.func)
+            written = _name(node.func)
+            head, _, rest = written.partition(".")
+            name = ".".join(filter(None, (alias.get(head, head), rest)))  # through `import x as y` / `from x import y`
             keywords = {k.arg: k.value for k in node.keywords}
             if name in FORBIDDEN_CALLS or name.startswith(("os.exec", "os.spawn", "os.posix_spawn")):
                 found.append(f"{where}: {name}(...)")
-            if name in LOADERS and not (isinstance(keywords.get("allow_pickle"), ast.Constant)
+            if {written, name} & LOADERS and not (isinstance(keywords.get("allow_pickle"), ast.Constant)
                                         and keywords["allow_pickle"].value is False):
-                found.append(f"{where}: {name} without allow_pickle=False")
+                found.append(f"{where}: {written} without allow_pickle=False")
             for key in ("shell", "allow_pickle"):
                 if isinstance(keywords.get(key), ast.Constant) and keywords[key].value is True:
                     found.append(f"{where}: {key}=True")
@@ -67,12 +76,17 @@ eval("1"); exec("x = 1"); __import__("os")
 import os
 os.system("ls"); os.popen("ls"); os.execv("/bin/sh", []); torch.load("m.pt")
 np.load("a.npy"); np.load("a.npy", allow_pickle=True); run("x", shell=True)
+import os as o; o.popen("ls")
+from os import system; system("ls")
+from importlib import import_module; import_module("pickle")
 """
     found = unsafe(bad)
     for what in ("import pickle", "import subprocess", "from shelve", "eval(", "exec(", "__import__(", "os.system(",
                  "os.popen(", "os.execv(", "torch.load(", "np.load without allow_pickle=False", "allow_pickle=True",
                  "shell=True"):
         assert any(what in f for f in found), what
+    for line, what in ((9, "os.popen("), (10, "os.system("), (11, "importlib.import_module(")):  # through aliases
+        assert f"<src>:{line}: {what}...)" in found, (line, what, found)
     assert unsafe("import numpy as np\nnp.load('a.npy', allow_pickle=False)\nre.compile('x')\nmodel.eval\n") == []
 
 
