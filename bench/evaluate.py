@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sfmnn.datasets.eth_ucy import SCENES, scene_windows
-from sfmnn.evaluate import evaluate_eth_ucy
-from sfmnn.recipes import build
-from sfmnn.table import TableConfig, table_methods
+from sfmnn.data.eth_ucy import SCENES, scene_windows
+from sfmnn.experiments.benchmark import evaluate_eth_ucy
+from sfmnn.experiments.table_methods import TableConfig, table_methods
+from sfmnn.learn.recipes import build
 
 
 def _median_time(fn, repeats):

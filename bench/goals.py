@@ -1,4 +1,4 @@
-"""Benchmark: the GPB1 goal estimator (sfmnn.goals) per update and per full prediction.
+"""Benchmark: the GPB1 goal estimator (sfmnn.predict.goals) per update and per full prediction.
 
 For 1, 100 and 1000 pedestrians at once in the cross scene with 3 candidate goals (east, south, west
 centroids): one online `update` call (compiled; dispatch and transfer of the result included), one step
@@ -22,11 +22,11 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from sfmnn.goals import GoalConfig, make_estimator, net2_mode, sfm_mode
-from sfmnn.model import Model, load_model
-from sfmnn.nets import NetSpec, init
-from sfmnn.scenes import make_scene
-from sfmnn.train import History, TrainConfig
+from sfmnn.learn.model import Model, load_model
+from sfmnn.learn.nets import NetSpec, init
+from sfmnn.learn.train_config import History, TrainConfig
+from sfmnn.predict.goals import GoalConfig, make_estimator, net2_mode, sfm_mode
+from sfmnn.world.scenes import make_scene
 
 SIZES = (1, 100, 1000)
 HORIZON = 48

@@ -18,7 +18,7 @@ implementations interleaved in `--rounds` rounds so that a change of load hits a
     .venv/bin/python bench/predict.py [--rounds 5] [--seconds 0.4] [--walls] [--json PATH]
         [--net1 FILE] [--net2 FILE] [--no-torch] [--low-latency [CORE]] [--pause MS]
 
---low-latency runs sfmnn.low_latency.setup first (XLA runs each loop as one function; with CORE, the
+--low-latency runs sfmnn.predict.low_latency.setup first (XLA runs each loop as one function; with CORE, the
 process is pinned to that core): the set-up docs/predictor.md recommends for a control loop.
 --pause sleeps before each timed call, as a loop at a fixed rate does (idle threads go to sleep).
 
@@ -39,12 +39,12 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from sfmnn import low_latency
-from sfmnn.datasets.eth_ucy import resample
-from sfmnn.model import Model, load_model
-from sfmnn.nets import NetSpec, init
-from sfmnn.predictor import Predictor, pretrained_names
-from sfmnn.train import History, TrainConfig
+from sfmnn.data.eth_ucy import resample
+from sfmnn.learn.model import Model, load_model
+from sfmnn.learn.nets import NetSpec, init
+from sfmnn.learn.train_config import History, TrainConfig
+from sfmnn.predict import low_latency
+from sfmnn.predict.predictor import Predictor, pretrained_names
 
 SIZES = (1, 10, 100, 1000)
 SAMPLES, DT_IN = 8, 0.4  # the observation
@@ -153,7 +153,7 @@ def main(argv=None) -> int:
     ap.add_argument("--pause", type=float, default=0.0, metavar="MS",
                     help="sleep this long before each timed call, as a loop at a fixed rate does (default 0)")
     ap.add_argument("--low-latency", nargs="?", const=-1, type=int, metavar="CORE",
-                    help="apply sfmnn.low_latency.setup first (with CORE: pinned to that core)")
+                    help="apply sfmnn.predict.low_latency.setup first (with CORE: pinned to that core)")
     args = ap.parse_args(argv)
 
     setup = "default"
@@ -182,7 +182,7 @@ def main(argv=None) -> int:
             print("torch not installed: skipping the PyTorch column (pip install torch==2.13.0)", file=sys.stderr)
     cases = [("net1", None, None), ("net2", GOALS, None)]
     if args.walls:
-        from sfmnn.scenes import make_scene
+        from sfmnn.world.scenes import make_scene
 
         scene = make_scene("cross")
         cases.append(("net2 cross", scene.goal_points, scene.walls))
@@ -236,7 +236,7 @@ def main(argv=None) -> int:
     print("| case | pedestrians | goals | sfmnn predict (ms) | CV numpy (ms) | eager PyTorch (ms) | sfmnn / CV | "
           "PyTorch / sfmnn | target | first call (s) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for name, n, k, med, target, warm, agree, _ in rows:
+    for name, n, k, med, target, warm, _agree, _ in rows:
         tt = med.get("torch")
         ours = med["sfmnn"]
         verdict = "" if target is None else f"<= {target} ms: " + ("met" if ours <= target else "missed")

@@ -52,8 +52,8 @@ sys.path.insert(0, str(ROOT / "src"))
 
 import jax  # noqa: E402
 
-from sfmnn import simulate as sim_mod  # noqa: E402
-from sfmnn.scenes import make_scene  # noqa: E402
+from sfmnn.data import simulate as sim_mod  # noqa: E402
+from sfmnn.world.scenes import make_scene  # noqa: E402
 
 PAPER = {"open": 800, "cross": 1200}
 TARGET_TOTAL_S = 2.0

@@ -3,7 +3,7 @@
 Net1 on the open set (800 runs, seed 0) and Net2 on the cross set (1200 runs, seed 0), Adam lr 0.005,
 batch 128, 300 epochs, MSE, validation MSE after every epoch in both loops. Both start from the same
 initial weights and see the same features and targets; each is timed `--repeats` times (the first JAX
-run includes compilation). A second table trains each network once more with sfmnn.train.train (Net2
+run includes compilation). A second table trains each network once more with sfmnn.learn.train.train (Net2
 with both wall forms) and gives its metrics and physical read-out beside the simulated parameters.
 Prints both tables and writes bench/train.json.
 
@@ -23,11 +23,11 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from sfmnn.features import Features, dataset_samples
-from sfmnn.nets import NetSpec, readout
-from sfmnn.scenes import make_scene
-from sfmnn.simulate import SimConfig, simulate
-from sfmnn.train import TrainConfig, fit, initial_params, train
+from sfmnn.data.simulate import SimConfig, simulate
+from sfmnn.learn.features import Features, dataset_samples
+from sfmnn.learn.nets import NetSpec, readout
+from sfmnn.learn.train import TrainConfig, fit, initial_params, train
+from sfmnn.world.scenes import make_scene
 
 CASES = (("net1", "open", 800), ("net2", "cross", 1200))
 FITS = (("net1", "sum"), ("net2", "sum"), ("net2", "closest"))  # (net, wall form) for the read-out table
@@ -113,7 +113,7 @@ def bench_case(net: str, data, epochs: int, repeats: int, torch_repeats: int) ->
 
 
 def fit_report(data, net: str, wall_form: str, epochs: int) -> dict:
-    """Metrics and physical read-out of the paper's protocol (sfmnn.train.train with its defaults)."""
+    """Metrics and physical read-out of the paper's protocol (sfmnn.learn.train.train with its defaults)."""
     result = train(data, TrainConfig(net=net, wall_form=wall_form, epochs=epochs))
     ctx = result.context
     r = readout(result.spec, result.params, mass=ctx["mass_ref"], typical_speed=ctx["typical_speed"])

@@ -7,8 +7,8 @@ command and the equivalent CLI steps in each model's metadata.
 from dataclasses import replace
 from pathlib import Path
 
-from sfmnn.model import save_model
-from sfmnn.recipes import build, cli_commands
+from sfmnn.learn.model import save_model
+from sfmnn.learn.recipes import build, cli_commands
 
 OUT = Path(__file__).resolve().parents[1] / "src" / "sfmnn" / "pretrained"
 

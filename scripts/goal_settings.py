@@ -13,12 +13,12 @@ import dataclasses
 
 import numpy as np
 
-from sfmnn import goal_experiments as ge
-from sfmnn.dataset import TRAIN, VAL
-from sfmnn.goals import GoalConfig
-from sfmnn.predictor import Predictor
-from sfmnn.scenes import make_scene
-from sfmnn.simulate import SimConfig, simulate
+from sfmnn.data.simulate import SimConfig, simulate
+from sfmnn.data.synthetic import TRAIN, VAL
+from sfmnn.experiments import goal_experiments as ge
+from sfmnn.predict.goals import GoalConfig
+from sfmnn.predict.predictor import Predictor
+from sfmnn.world.scenes import make_scene
 
 
 def variant(base: GoalConfig, text: str) -> GoalConfig:

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sfmnn import io
-from sfmnn.dataset import Dataset
-from sfmnn.scenes import make_scene
+from sfmnn import files
+from sfmnn.data.synthetic import Dataset
+from sfmnn.world.scenes import make_scene
 
 CORPUS = Path(__file__).parent / "corpus"
 WALL = {"A": 1000.0, "B": 0.08, "r": 0.3, "k1": 0.0, "k2": 0.0}
@@ -74,18 +74,18 @@ def edit_tensor_entry(blob: bytes, change) -> bytes:
 
 
 def resealed(path, kind: str, change_meta=None, change_tensors=None) -> bytes:
-    """The file saved again through sfmnn.io with its meta and tensors changed, all digests valid."""
-    from sfmnn.model import _meta_digest
+    """The file saved again through sfmnn.files with its meta and tensors changed, all digests valid."""
+    from sfmnn.learn.model import _meta_digest
 
-    tensors, meta = io.load(path, kind, 1)
+    tensors, meta = files.load(path, kind, 1)
     if change_meta:
         change_meta(meta)
     if change_tensors:
         change_tensors(tensors)
     if kind == "model":
-        meta["meta_sha256"] = _meta_digest(meta, io.tensors_digest(tensors))
+        meta["meta_sha256"] = _meta_digest(meta, files.tensors_digest(tensors))
     out = Path(path).with_name(".resealed.tmp")
-    io.save(out, tensors, kind, 1, meta)
+    files.save(out, tensors, kind, 1, meta)
     blob = out.read_bytes()
     out.unlink()
     return blob

@@ -5,9 +5,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sfmnn import baselines, metrics
-from sfmnn.datasets import eth_ucy
+from sfmnn.data import eth_ucy
 from sfmnn.errors import InputError
+from sfmnn.experiments import baselines, metrics
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "eth_ucy"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"ETH/UCY data not found at {DATA}")

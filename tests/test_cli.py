@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from sfmnn.cli import main
@@ -106,10 +107,18 @@ def test_predict_reads_eth_ucy_text_and_writes_csv_and_json(tmp_path, capsys):
     report = json.loads(out)
     assert code == 0 and report["pedestrians"] == 1 and report["steps"] == 48
     data = json.loads((tmp_path / "p.json").read_text())
-    assert "1" in json.dumps(data)
+    assert data["t0"] == pytest.approx(2.8) and data["times"] == pytest.approx(0.1 * np.arange(1, 49))
+    [ped] = data["pedestrians"]
+    assert ped["id"] == "1" and ped["status"] == "ok"
+    xy = np.array(ped["positions"])
+    assert xy.shape == (48, 2) and (np.diff(xy[:, 0]) > 0).all()  # walks on along +x
+    np.testing.assert_allclose(xy[:, 1], 2.0, atol=1e-6)
+    assert abs(xy[0, 0] - 2.9) < 0.01  # 0.1 s at about 1 m/s past its last sample at x = 2.8 m
     code, _, _ = run(capsys, "predict", "--input", str(src), "--out", str(tmp_path / "p.csv"), "--horizon", "1.0")
     rows = (tmp_path / "p.csv").read_text().splitlines()
     assert code == 0 and rows[0].startswith("id,k,t,x,y") and len(rows) == 1 + 10
+    csv_xy = np.array([[float(v) for v in row.split(",")[3:5]] for row in rows[1:]])
+    np.testing.assert_allclose(csv_xy, xy[:10], atol=1e-5)  # the same prediction in both formats
     x_last = float(rows[-1].split(",")[3])
     assert 2.8 + 0.5 < x_last < 2.8 + 1.5  # a 1 m/s walker is about 1 m further after 1 s
     assert src.read_bytes() == before
@@ -127,6 +136,6 @@ def test_a_reader_that_stops_reading_gives_no_traceback(tmp_path):
     err = child.stderr.read().decode()
     assert child.wait(timeout=120) == 141, err
     assert "Traceback" not in err and "Error" not in err
-    from sfmnn.dataset import load_dataset
+    from sfmnn.data.synthetic import load_dataset
 
     assert load_dataset(out).positions.shape[0] == 2

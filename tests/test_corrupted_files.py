@@ -12,16 +12,15 @@ import sys
 import numpy as np
 import pytest
 from common import PRETRAINED
-from corrupting import (CORPUS, check_message, edit_sfmnn_header, edit_tensor_entry, join_header,
-                        resealed, sha256, small_dataset, split_header)
+from corrupting import CORPUS, check_message, edit_sfmnn_header, edit_tensor_entry, join_header, resealed, sha256, small_dataset, split_header
 
 from sfmnn.cli import main
-from sfmnn.dataset import load_dataset
-from sfmnn.datasets.eth_ucy import read_benchmark, read_obsmat
-from sfmnn.datasets.download import MANIFEST
+from sfmnn.data.download import MANIFEST
+from sfmnn.data.eth_ucy import read_benchmark, read_obsmat
+from sfmnn.data.synthetic import load_dataset
 from sfmnn.errors import DataFileError
-from sfmnn.model import Model, load_model, save_model
-from sfmnn.predictor_io import read_csv, read_histories
+from sfmnn.learn.model import Model, load_model, save_model
+from sfmnn.predict.predictions_io import read_csv, read_histories
 
 COLUMNS = "expected 4 columns ('frame', 'ped', 'x', 'y')"
 NO_HEADER = "header lacks column(s) id, x, y, t or frame"

@@ -1,17 +1,22 @@
-"""ETH/UCY downloader against local HTTP servers on 127.0.0.1 (never the internet); manifest vs the local copy."""
+"""ETH/UCY downloader against local HTTP servers on 127.0.0.1 (never the internet); the registry (manifest) vs
+pooch and the local copy."""
 
+import fnmatch
 import hashlib
 import http.server
 import shutil
 import socket
 import threading
+import time
+import tomllib
 import urllib.parse
 from pathlib import Path
 
+import pooch
 import pytest
 
-from sfmnn.datasets import download as dl
-from sfmnn.datasets import eth_ucy
+from sfmnn.data import download as dl
+from sfmnn.data import eth_ucy
 from sfmnn.errors import InputError, SfmnnError
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "eth_ucy"
@@ -87,6 +92,40 @@ def folder_handler(root: Path, alter: str | None = None):
 
 def serve_folder(root: Path, alter: str | None = None) -> Server:
     return Server(folder_handler(root, alter))
+
+
+class StallingServer:
+    """A socket on 127.0.0.1 that answers one request with 200, Content-Length ``size`` and only ``sent`` bytes,
+    then either keeps the connection open without sending more (``hang_up=False``) or closes it."""
+
+    def __init__(self, size: int, sent: int, hang_up: bool):
+        self.listener = socket.socket()
+        self.listener.bind(("127.0.0.1", 0))
+        self.listener.listen(1)
+        self.url = f"http://127.0.0.1:{self.listener.getsockname()[1]}/"
+        self.head = f"HTTP/1.1 200 OK\r\nContent-Length: {size}\r\nContent-Type: text/plain\r\n\r\n".encode()
+        self.sent, self.hang_up, self.done = sent, hang_up, threading.Event()
+        self.thread = threading.Thread(target=self.serve, daemon=True)
+
+    def serve(self):
+        try:
+            conn, _ = self.listener.accept()
+        except OSError:
+            return
+        with conn:
+            conn.recv(65536)
+            conn.sendall(self.head + b"0" * self.sent)
+            if not self.hang_up:
+                self.done.wait(10)
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.done.set()
+        self.listener.close()
+        self.thread.join(5)
 
 
 @pytest.fixture
@@ -215,6 +254,7 @@ def test_an_unreachable_server_gives_the_offline_message(tmp_path):
     message = str(info.value)
     assert "\n" not in message
     assert f"cannot download http://127.0.0.1:{port}/{SERVED[0]}" in message
+    assert "timed out" not in message and "object at 0x" not in message  # the OS's reason, not urllib3's wrappers
     assert "copy the ETH/UCY benchmark folder (layout <scene>/<split>/*.txt)" in message
     assert "--data-dir DIR" in message and "SFMNN_DATA_DIR" in message
     assert names(tmp_path / "dest") == []
@@ -234,6 +274,41 @@ def test_http_errors_and_timeouts_give_the_offline_message(tmp_path):
     finally:
         listener.close()
     assert names(tmp_path / "dest") == []
+
+
+@pytest.mark.parametrize("hang_up", [False, True], ids=["stalls", "hangs_up"])
+def test_a_server_that_stalls_or_hangs_up_mid_file_gives_a_one_line_error_and_keeps_nothing(tmp_path, hang_up):
+    rel = SERVED[2]
+    dest = tmp_path / "dest"
+    with StallingServer(dl.MANIFEST[rel].size, 1000, hang_up) as server:
+        start = time.monotonic()
+        with pytest.raises(dl.DownloadError, match=rf"cannot download {server.url}{rel} \(.+\); if offline") as info:
+            dl.download(dest, base_url=server.url, files=[rel], timeout=0.5)
+    assert time.monotonic() - start < 5
+    assert ("timed out" in str(info.value)) != hang_up
+    assert "\n" not in str(info.value) and "urllib3" not in str(info.value) and "object at 0x" not in str(info.value)
+    assert names(dest) == []  # not even the temporary file
+
+
+def test_something_other_than_a_file_at_a_target_is_refused_and_left_alone(tmp_path):
+    rel = SERVED[0]
+    (tmp_path / rel).mkdir(parents=True)
+    (tmp_path / rel / "mine").write_text("keep")
+    requests = []
+    with Server(lambda path: (requests.append(path), (404, {}, b""))[1]) as server:
+        with pytest.raises(InputError, match=rf"cannot write .*{rel}: not a regular file") as info:
+            dl.download(tmp_path, base_url=server.url, files=[rel])
+    assert "\n" not in str(info.value) and requests == []
+    assert names(tmp_path) == [f"{rel}/mine"] and (tmp_path / rel / "mine").read_text() == "keep"
+
+
+def test_pooch_prints_nothing_and_its_log_level_is_restored(source, tmp_path, capfd):
+    level = pooch.get_logger().level
+    with serve_folder(source) as server:
+        dl.download(tmp_path / "dest", base_url=server.url, files=SERVED)
+        dl.download(tmp_path / "dest", base_url=server.url, files=SERVED)
+    assert capfd.readouterr() == ("", "")
+    assert pooch.get_logger().level == level
 
 
 BAD_BASE_URLS = ["file:///etc/", "ftp://127.0.0.1/", "127.0.0.1:8000/", "http:///x/", "http://h/?q=1", "http://h:port/"]
@@ -305,6 +380,30 @@ def test_manifest_covers_the_benchmark_layout():
     assert dl.DEFAULT_BASE_URL == (
         f"https://raw.githubusercontent.com/StanfordASL/Trajectron-plus-plus/{dl.SOURCE_COMMIT}/experiments/pedestrians/raw/"
     )
+
+
+def test_the_registry_file_is_pooch_format_and_is_the_manifest(tmp_path):
+    registry = pooch.create(path=tmp_path, base_url="http://127.0.0.1:9/")
+    with (Path(dl.__file__).parent / dl.REGISTRY_FILE).open(encoding="utf-8") as f:
+        registry.load_registry(f)
+    assert registry.registry == {path: f"sha256:{e.sha256}" for path, e in dl.MANIFEST.items()}
+    assert registry.urls == {}  # every file from the base URL
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_registry_file_is_shipped_as_package_data():
+    pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text(encoding="utf-8"))
+    patterns = pyproject["tool"]["setuptools"]["package-data"]["sfmnn"]
+    assert any(fnmatch.fnmatch(f"data/{dl.REGISTRY_FILE}", pattern) for pattern in patterns)
+
+
+@pytest.mark.parametrize("text", ["eth/test/a.txt sha256:00\n", "# 12 bytes\neth/test/a.txt 00\n",
+                                  "# 12 bytes\n\n# comment\neth/test/a.txt sha256:00\n",
+                                  "# 12 bytes\neth/test/a.txt sha256:00 http://elsewhere/\n"])
+def test_a_registry_entry_without_its_size_or_sha256_is_a_packaging_error(text):
+    with pytest.raises(RuntimeError, match=rf"{dl.REGISTRY_FILE}:\d+: expected"):
+        dl._read_registry(text)
+    assert dl._read_registry("# 12 bytes\neth/test/a.txt sha256:00\n\n") == {"eth/test/a.txt": dl.Entry("eth/test/a.txt", 12, "00")}
 
 
 @needs_data

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sfmnn.datasets import eth_ucy
+from sfmnn.data import eth_ucy
 from sfmnn.errors import DataFileError, InputError
 
 FIXTURES = Path(__file__).parent / "fixtures" / "eth_ucy"
@@ -76,6 +76,29 @@ def test_split_tracks_sorts_by_frame_and_cuts_at_gaps():
     assert len(eth_ucy.split_tracks(shuffled, frame_step=5)) == 9  # every row on its own
     with pytest.raises(InputError):
         eth_ucy.split_tracks(rows, frame_step=0)
+
+
+@pytest.mark.parametrize(
+    ("frames", "step", "tracks"),
+    [
+        ([0, 10, 20, 30], 10, [[0, 10, 20, 30]]),  # every gap equal to the step: one track
+        ([0, 5, 10, 20], 10, [[0], [5], [10, 20]]),  # gaps smaller than the step cut too
+        ([0, 10, 30, 40], 10, [[0, 10], [30, 40]]),  # a larger gap (a missing row)
+        ([0, 10, 17, 27, 42], 10, [[0, 10], [17, 27], [42]]),  # a non-multiple below, then above, the step
+        ([0, 6, 12, 20, 26], 6, [[0, 6, 12], [20, 26]]),  # ETH's obsmat step
+        ([7], 10, [[7]]),
+    ],
+)
+def test_split_tracks_cuts_wherever_the_gap_is_not_the_step(frames, step, tracks):
+    """Tracks are exactly the runs of frames spaced `step` apart; any other gap, smaller or larger, cuts."""
+    frames = np.array(frames)
+    order = np.random.default_rng(0).permutation(len(frames))  # file order must not matter
+    rows = eth_ucy.Rows(Path("hand.txt"), frames[order], np.full(len(frames), 3), np.stack([frames, -frames], 1)[order] * 0.1)
+    got = eth_ucy.split_tracks(rows, frame_step=step)
+    assert [t.frame.tolist() for t in got] == tracks
+    for t in got:
+        assert t.ped == 3 and t.source == "hand.txt"
+        np.testing.assert_array_equal(t.position, np.stack([t.frame, -t.frame], 1) * 0.1)  # rows stay with their frame
 
 
 def _line_track(length: int) -> eth_ucy.Track:

@@ -9,11 +9,11 @@ pytest.importorskip("onnxruntime")
 from test_predictor import random_model  # noqa: E402
 
 from sfmnn.errors import InputError  # noqa: E402
-from sfmnn.export import export_force, export_rollout, run_onnx  # noqa: E402
-from sfmnn.features import Features  # noqa: E402
-from sfmnn.navigation import build_navigator  # noqa: E402
-from sfmnn.rollout import rollout  # noqa: E402
-from sfmnn.scenes import make_scene  # noqa: E402
+from sfmnn.learn.features import Features  # noqa: E402
+from sfmnn.predict.dynamics import rollout  # noqa: E402
+from sfmnn.predict.export import export_force, export_rollout, run_onnx  # noqa: E402
+from sfmnn.world.navigation import build_navigator  # noqa: E402
+from sfmnn.world.scenes import make_scene  # noqa: E402
 
 
 def features(rng, B: int, W: int) -> Features:
@@ -26,7 +26,7 @@ def features(rng, B: int, W: int) -> Features:
 def test_force_graph_matches(tmp_path, kind, wall_form, W):
     from dataclasses import replace
 
-    from sfmnn.nets import NetSpec
+    from sfmnn.learn.nets import NetSpec
 
     m = random_model(kind)
     m = replace(m, spec=NetSpec(kind, wall_form), config=replace(m.config, wall_form=wall_form))

@@ -8,12 +8,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from sfmnn.data.simulate import SimConfig, simulate
 from sfmnn.errors import InputError
-from sfmnn.features import WINDOW, array_samples, dataset_samples, valid_times, window_features
-from sfmnn.nets import apply, init
-from sfmnn.physics import WallParams
-from sfmnn.scenes import make_scene
-from sfmnn.simulate import SimConfig, simulate
+from sfmnn.learn.features import WINDOW, array_samples, dataset_samples, valid_times, window_features
+from sfmnn.learn.nets import apply, init
+from sfmnn.world.physics import WallParams
+from sfmnn.world.scenes import make_scene
 
 DT = 0.1
 
@@ -36,6 +36,19 @@ def test_straight_walk_has_closed_form_features():
     np.testing.assert_allclose(x.dp1[0], v * DT, rtol=1e-5)
     np.testing.assert_allclose(x.e_d[0], v / 1.3, rtol=1e-5)
     assert x.d_w.shape == (1, 0) and x.n_w.shape == (1, 0, 2)
+
+
+def test_window_with_unequal_steps_has_closed_form_features():
+    """dP, D, dp1 and Net1's e_d of a window whose nine steps all differ: dp1 is the last step p[9] - p[8]
+    (0.3, 0.4), e_d its direction (0.6, 0.8), D the step lengths in order, dP the offsets from p[0]."""
+    steps = 0.1 * np.array([[1, 0], [0, 2], [3, 0], [0, -1], [2, 2], [-1, 0], [0, 3], [1, 1], [3, 4]])
+    window = np.array([3.0, -2.0]) + np.vstack([np.zeros(2), np.cumsum(steps, axis=0)])
+    x = window_features(window[None].astype(np.float32))
+    np.testing.assert_allclose(x.dP[0], window - window[0], atol=2e-6)
+    r2 = np.sqrt(2)
+    np.testing.assert_allclose(x.D[0], [0.1, 0.2, 0.3, 0.1, 0.2 * r2, 0.1, 0.3, 0.1 * r2, 0.5], rtol=1e-5)
+    np.testing.assert_allclose(x.dp1[0], [0.3, 0.4], rtol=1e-5)
+    np.testing.assert_allclose(x.e_d[0], [0.6, 0.8], rtol=1e-5)
 
 
 def test_wall_distance_and_normal_at_the_last_sample():
@@ -114,8 +127,9 @@ def test_targets_are_accel_or_force_at_each_sample(cross):
     np.testing.assert_allclose(a.y, (cross.a_o + cross.a_w)[a.run, a.t])
     np.testing.assert_allclose(f.y, (cross.f_o + cross.f_w)[f.run, f.t])
     np.testing.assert_allclose(f.y, a.y * a.m[:, None], rtol=1e-4, atol=1e-4)
-    motion_e_d = a.x.dp1 / np.linalg.norm(a.x.dp1, axis=-1, keepdims=True)
-    np.testing.assert_allclose(a.x.e_d, motion_e_d, atol=1e-5)
+    step = cross.positions[a.run, a.t] - cross.positions[a.run, a.t - 1]  # the last step, from the runs
+    np.testing.assert_allclose(a.x.dp1, step, atol=1e-6)
+    np.testing.assert_allclose(a.x.e_d, step / np.linalg.norm(step, axis=-1, keepdims=True), atol=1e-5)
 
 
 def test_bad_input_is_rejected_with_a_clear_message():

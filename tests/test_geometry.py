@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from sfmnn.geometry import closest_points, distances_normals, visible
+from sfmnn.world.geometry import closest_points, distances_normals, visible
 
 WALL = jnp.array([[[0.0, 0.0], [2.0, 0.0]]])  # along x from 0 to 2 m
 

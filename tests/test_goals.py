@@ -1,4 +1,4 @@
-"""The GPB1 goal estimator (sfmnn.goals) and its experiments (sfmnn.goal_experiments)."""
+"""The GPB1 goal estimator (sfmnn.predict.goals) and its experiments (sfmnn.experiments.goal_experiments)."""
 
 import json
 import math
@@ -9,10 +9,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from sfmnn.data.simulate import SimConfig, simulate_runs
 from sfmnn.errors import InputError
-from sfmnn.features import WINDOW
-from sfmnn.goal_experiments import accuracy, correct, goals_report
-from sfmnn.goals import (
+from sfmnn.experiments.goal_experiments import accuracy, correct, goals_report
+from sfmnn.learn.features import WINDOW
+from sfmnn.learn.model import Model
+from sfmnn.learn.nets import NetSpec, init
+from sfmnn.learn.train_config import History, TrainConfig
+from sfmnn.predict.goals import (
     STOP,
     GoalConfig,
     GoalState,
@@ -21,11 +25,7 @@ from sfmnn.goals import (
     net2_mode,
     sfm_mode,
 )
-from sfmnn.model import Model
-from sfmnn.nets import NetSpec, init
-from sfmnn.scenes import make_scene
-from sfmnn.simulate import SimConfig, simulate_runs
-from sfmnn.train import History, TrainConfig
+from sfmnn.world.scenes import make_scene
 
 DT = 0.1
 FAR = np.array([[20.0, 0.0], [0.0, 20.0]])  # two goals 28 m apart, seen from the origin 90 degrees apart

@@ -22,12 +22,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sfmnn import io
+from sfmnn import files
 from sfmnn.cli import main
-from sfmnn.dataset import load_dataset
+from sfmnn.data.synthetic import load_dataset
 from sfmnn.errors import DataFileError
-from sfmnn.model import load_model
-from sfmnn.train import CHECKPOINT_KIND, CHECKPOINT_VERSION, EpochReport, TrainConfig, train
+from sfmnn.learn.model import load_model
+from sfmnn.learn.train import CHECKPOINT_KIND, CHECKPOINT_VERSION, EpochReport, TrainConfig, train
 
 EPOCHS = 20
 # The children share a persistent XLA compilation cache (set up by the fixture below): a child then starts in
@@ -43,7 +43,7 @@ TIMEOUT = 60  # s for a child to reach its stop, or to end once killed
 DRIVER = r"""
 import builtins, json, os, sys, time
 from pathlib import Path
-import sfmnn.io, sfmnn.train
+import sfmnn.files, sfmnn.learn.train
 from sfmnn.cli import main
 
 fault = json.loads(os.environ["SFMNN_TEST_FAULT"])
@@ -78,7 +78,7 @@ def fault_open(path, mode="r", *args, **kwargs):
         if writes == fault["nth"]:
             return HalfThenStop(f)
     return f
-sfmnn.io.open = fault_open
+sfmnn.files.open = fault_open
 
 real_replace = os.replace
 def fault_replace(src, dst):
@@ -87,11 +87,11 @@ def fault_replace(src, dst):
         stop()
 os.replace = fault_replace
 
-real_save = sfmnn.train._save_checkpoint
+real_save = sfmnn.learn.train._save_checkpoint
 def slow_save(*args):
     real_save(*args)
     time.sleep(fault.get("slow", 0))
-sfmnn.train._save_checkpoint = slow_save
+sfmnn.learn.train._save_checkpoint = slow_save
 
 if "started" in fault:
     Path(fault["started"]).touch()
@@ -172,7 +172,7 @@ def check_folder(folder: Path, complete: dict, temporaries_allowed: bool, cut_of
 
 
 def load_checkpoint(path: Path):
-    return io.load(path, CHECKPOINT_KIND, CHECKPOINT_VERSION)
+    return files.load(path, CHECKPOINT_KIND, CHECKPOINT_VERSION)
 
 
 def assert_same_model(path: Path, reference: Path) -> None:

@@ -1,4 +1,4 @@
-"""sfmnn.low_latency: the set-up takes effect in a fresh process, keeps the user's own XLA flags,
+"""sfmnn.predict.low_latency: the set-up takes effect in a fresh process, keeps the user's own XLA flags,
 refuses to run too late, and leaves the Predictor's answers bit-identical (with walls: within float32
 rounding)."""
 
@@ -12,18 +12,18 @@ import numpy as np
 import pytest
 
 from sfmnn.errors import InputError
-from sfmnn.low_latency import setup
+from sfmnn.predict.low_latency import setup
 
 # predicts with both shipped models (open space and walls) and reports the process's state
 CHILD = r"""
 import json, os, sys
 import numpy as np
-import sfmnn.low_latency
+import sfmnn.predict.low_latency
 args = json.loads(sys.argv[1])
 if args["setup"]:
-    sfmnn.low_latency.setup(core=args["core"])
-from sfmnn.predictor import Predictor
-from sfmnn.scenes import make_scene
+    sfmnn.predict.low_latency.setup(core=args["core"])
+from sfmnn.predict.predictor import Predictor
+from sfmnn.world.scenes import make_scene
 rng = np.random.default_rng(3)
 pos = np.cumsum(rng.normal(0.1, 0.03, (5, 12, 2)), axis=1)
 scene = make_scene("cross")

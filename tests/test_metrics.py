@@ -6,8 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from sfmnn import metrics
 from sfmnn.errors import InputError
+from sfmnn.experiments import metrics
 
 
 def _along_x(distances) -> np.ndarray:
@@ -35,6 +35,22 @@ def test_mask_scores_only_present_steps_and_ignores_nan_padding():
     np.testing.assert_array_equal(metrics.ade(predicted, truth, mask), [1.5, 2.0])
     np.testing.assert_array_equal(metrics.fde(predicted, truth, mask), [2.0, 3.0])
     assert metrics.scene_mean(metrics.ade(predicted, truth, mask)) == 1.75
+
+
+def test_masked_ade_divides_by_scored_steps_and_fde_reads_the_last_scored_step():
+    """Over H = 12 steps at distance 5k (a 3-4-5 offset growing with k = 1..12), scoring only k = 2, 5, 6
+    gives ADE (10 + 25 + 30) / 3 and FDE 30 (not / 12, not the last step's 60); NaN off the mask is ignored."""
+    k = np.arange(1, 13, dtype=float)
+    predicted = np.stack([3 * k, 4 * k], axis=-1)[None].repeat(2, axis=0)  # (2, 12, 2)
+    truth = np.zeros((2, 12, 2))
+    mask = np.zeros((2, 12), bool)
+    mask[0, [1, 4, 5]] = True
+    mask[1] = True
+    truth[0, ~mask[0]] = np.nan
+    np.testing.assert_allclose(metrics.ade(predicted, truth, mask), [65 / 3, 5 * 78 / 12], rtol=1e-14)
+    np.testing.assert_allclose(metrics.fde(predicted, truth, mask), [30.0, 60.0], rtol=1e-14)
+    min_ade, min_fde = metrics.best_of_k(predicted[:, None], truth, mask)  # the multimodal path
+    np.testing.assert_allclose([min_ade[0], min_fde[0]], [65 / 3, 30.0], rtol=1e-14)
 
 
 def test_bad_arguments_raise_input_error():

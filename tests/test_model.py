@@ -7,14 +7,14 @@ import struct
 import numpy as np
 import pytest
 
-from sfmnn import __version__, io
+from sfmnn import __version__, files
+from sfmnn.data.simulate import SimConfig, simulate
 from sfmnn.errors import DataFileError
-from sfmnn.features import dataset_samples
-from sfmnn.model import Model, describe, load_model, save_model
-from sfmnn.nets import NetSpec
-from sfmnn.scenes import make_scene
-from sfmnn.simulate import SimConfig, simulate
-from sfmnn.train import TrainConfig, train
+from sfmnn.learn.features import dataset_samples
+from sfmnn.learn.model import describe, load_model, save_model
+from sfmnn.learn.nets import NetSpec
+from sfmnn.learn.train import TrainConfig, train
+from sfmnn.world.scenes import make_scene
 
 
 @pytest.fixture(scope="module")
@@ -39,10 +39,10 @@ def _header(path) -> tuple[bytes, dict, bytes]:
 
 
 def _rewrite_meta(path, out, change):
-    """Save the file's tensors again with metadata changed by change(meta) (through sfmnn.io)."""
-    tensors, meta = io.load(path, "model", 1)
+    """Save the file's tensors again with metadata changed by change(meta) (through sfmnn.files)."""
+    tensors, meta = files.load(path, "model", 1)
     change(meta)
-    return io.save(out, tensors, "model", 1, meta)
+    return files.save(out, tensors, "model", 1, meta)
 
 
 def test_round_trip_keeps_everything(trained, saved):
@@ -54,7 +54,7 @@ def test_round_trip_keeps_everything(trained, saved):
     np.testing.assert_array_equal(m.history.val_mse, result.history.val_mse)
     assert m.metrics == result.metrics and m.package_version == __version__
     s = dataset_samples(data, "goal")
-    np.testing.assert_array_equal(m.predict(s.x), Model.from_result(result).predict(s.x))
+    np.testing.assert_array_equal(m.predict(s.x), result.predict(s.x))
     _, header, _ = _header(saved)
     assert header["meta"]["data_sha256"] == hashlib.sha256(data_path.read_bytes()).hexdigest()
     assert header["meta"]["net"] == "net2" and header["meta"]["param_count"] == 126
@@ -107,13 +107,13 @@ def test_wrong_kind_is_rejected(trained, saved, tmp_path):
 
 
 def test_missing_or_inconsistent_metadata_is_rejected(saved, tmp_path):
-    from sfmnn.model import _meta_digest
+    from sfmnn.learn.model import _meta_digest
 
     def resealed(change):
         def apply(meta):
             change(meta)
-            tensors, _ = io.load(saved, "model", 1)
-            meta["meta_sha256"] = _meta_digest(meta, io.tensors_digest(tensors))
+            tensors, _ = files.load(saved, "model", 1)
+            meta["meta_sha256"] = _meta_digest(meta, files.tensors_digest(tensors))
         return apply
 
     cases = [
@@ -138,8 +138,8 @@ def test_missing_or_inconsistent_metadata_is_rejected(saved, tmp_path):
 
 
 def test_wrong_tensors_are_rejected(saved, tmp_path):
-    tensors, meta = io.load(saved, "model", 1)
-    from sfmnn.model import _meta_digest
+    tensors, meta = files.load(saved, "model", 1)
+    from sfmnn.learn.model import _meta_digest
 
     for i, (name, value, message) in enumerate([
         ("W_v", np.zeros((10, 9), np.float32), "tensor 'W_v' has shape"),
@@ -149,7 +149,7 @@ def test_wrong_tensors_are_rejected(saved, tmp_path):
     ]):
         t = dict(tensors) | {name: value}
         m = dict(meta)
-        m["meta_sha256"] = _meta_digest(m, io.tensors_digest(t))
-        bad = io.save(tmp_path / f"t{i}.model", t, "model", 1, m)
+        m["meta_sha256"] = _meta_digest(m, files.tensors_digest(t))
+        bad = files.save(tmp_path / f"t{i}.model", t, "model", 1, m)
         with pytest.raises(DataFileError, match=message):
             load_model(bad)

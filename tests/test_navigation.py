@@ -3,8 +3,8 @@
 import jax.numpy as jnp
 import numpy as np
 
-from sfmnn.navigation import build_navigator, desired_direction, next_waypoint
-from sfmnn.scenes import make_scene
+from sfmnn.world.navigation import build_navigator, desired_direction, next_waypoint
+from sfmnn.world.scenes import make_scene
 
 
 def test_open_space_points_straight_at_the_goal():

@@ -6,12 +6,12 @@ import numpy as np
 import optax
 import pytest
 
+from sfmnn.data.simulate import SimConfig, simulate
 from sfmnn.errors import InputError
-from sfmnn.features import WINDOW, Features, dataset_samples, window_features
-from sfmnn.nets import NetSpec, apply, check_params, effective, init, param_count, readout, shapes
-from sfmnn.physics import WallParams, attraction_force
-from sfmnn.scenes import make_scene
-from sfmnn.simulate import SimConfig, simulate
+from sfmnn.learn.features import WINDOW, Features, dataset_samples, window_features
+from sfmnn.learn.nets import NetSpec, apply, check_params, effective, init, param_count, readout, shapes
+from sfmnn.world.physics import WallParams, attraction_force
+from sfmnn.world.scenes import make_scene
 
 DT = 0.1
 V_D, TAU, M = 1.4, 0.65, 70.0  # m/s, s, kg

@@ -47,15 +47,15 @@ import numpy as np
 import pytest
 from common import PRETRAINED, finite
 
-from sfmnn.features import STILL, WINDOW, motion_direction, window_features
-from sfmnn.geometry import distances_normals
-from sfmnn.goals import GoalConfig, make_estimator, net2_mode, sfm_mode
-from sfmnn.navigation import build_navigator, desired_direction
-from sfmnn.nets import NetSpec, apply, wall_term
-from sfmnn.physics import MAX_EXPONENT, WallParams, attraction_force, wall_force
-from sfmnn.rollout import rollout
-from sfmnn.scenes import make_scene
-from sfmnn.train import batch_loss
+from sfmnn.learn.features import STILL, WINDOW, motion_direction, window_features
+from sfmnn.learn.nets import NetSpec, apply, wall_term
+from sfmnn.learn.train import batch_loss
+from sfmnn.predict.dynamics import rollout
+from sfmnn.predict.goals import GoalConfig, make_estimator, net2_mode, sfm_mode
+from sfmnn.world.geometry import distances_normals
+from sfmnn.world.navigation import build_navigator, desired_direction
+from sfmnn.world.physics import MAX_EXPONENT, WallParams, attraction_force, wall_force
+from sfmnn.world.scenes import make_scene
 
 WALL = np.array([[[-1.0, 0.0], [1.0, 0.0]]])  # along x
 POST = np.array([[[0.5, 0.5], [0.5, 0.5]]])  # zero length
@@ -234,13 +234,13 @@ import jax
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp
 import numpy as np
-from sfmnn.features import window_features
-from sfmnn.geometry import distances_normals
-from sfmnn.model import load_model
-from sfmnn.navigation import build_navigator, plan_goal
-from sfmnn.nets import NetSpec, apply
-from sfmnn.physics import WallParams, attraction_force, wall_force
-from sfmnn.rollout import _rollout
+from sfmnn.learn.features import window_features
+from sfmnn.world.geometry import distances_normals
+from sfmnn.learn.model import load_model
+from sfmnn.world.navigation import build_navigator, plan_goal
+from sfmnn.learn.nets import NetSpec, apply
+from sfmnn.world.physics import WallParams, attraction_force, wall_force
+from sfmnn.predict.dynamics import open_loop
 
 f64 = lambda a: jnp.asarray(np.asarray(a), jnp.float64)
 inp = dict(np.load(sys.argv[1]))
@@ -257,12 +257,12 @@ out["net1"] = apply(NetSpec("net1"), params["net1"], x)
 out["net2_sum"] = apply(NetSpec("net2", "sum"), params["net2"], x)
 out["net2_closest"] = apply(NetSpec("net2", "closest"), params["net2"], x)
 dt, one = jnp.float64(0.1), jnp.float64(1.0)
-out["rollout_net1"] = _rollout(NetSpec("net1"), params["net1"], f64(inp["windows"]), None, None, 48, dt, one)
+out["rollout_net1"] = open_loop(NetSpec("net1"), params["net1"], f64(inp["windows"]), None, None, 48, dt, one)
 nav = build_navigator(inp["walls"])
 nav = nav._replace(walls=walls, nodes=f64(nav.nodes), node_dist=f64(nav.node_dist))
 nav = nav._replace(node_wall=distances_normals(nav.nodes, nav.walls)[0])
 plan = plan_goal(nav, f64(inp["goal"]))
-out["rollout_net2"] = _rollout(models["net2"].spec, params["net2"], f64(inp["windows"]), nav, plan, 48, dt, one)
+out["rollout_net2"] = open_loop(models["net2"].spec, params["net2"], f64(inp["windows"]), nav, plan, 48, dt, one)
 assert all(np.asarray(a).dtype == np.float64 for a in out.values())
 np.savez(sys.argv[2], **{k: np.asarray(v) for k, v in out.items()})
 """
@@ -328,7 +328,7 @@ def test_float32_agrees_with_float64_within_the_stated_tolerances(models, tmp_pa
     ref = dict(np.load(tmp_path / "x64.npz"))
     assert jnp.zeros(1).dtype == jnp.float32  # x64 stayed in the subprocess
     diff, p95 = {}, {}
-    for name, tol in TOLERANCE.items():
+    for name in TOLERANCE:
         assert got[name].shape == ref[name].shape and finite(got[name], ref[name]), name
         err = np.abs(got[name] - ref[name]).reshape(len(ref[name]), -1).max(axis=1)  # per point / pedestrian
         scale = float(np.abs(ref[name]).max()) if name in RELATIVE else 1.0

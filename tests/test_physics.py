@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from sfmnn.physics import WallParams, attraction_force, euler_step, wall_force
+from sfmnn.world.physics import WallParams, attraction_force, semi_implicit_step, wall_force
 
 FLOOR = jnp.array([[[-100.0, 0.0], [100.0, 0.0]]])  # a long wall along y = 0
 
@@ -71,6 +71,6 @@ def test_bad_wall_parameters_rejected():
 
 
 def test_semi_implicit_euler_uses_the_new_velocity():
-    p, v = euler_step(jnp.zeros(2), jnp.array([1.0, 0.0]), jnp.array([0.0, 10.0]), jnp.array(2.0), 0.1)
+    p, v = semi_implicit_step(jnp.zeros(2), jnp.array([1.0, 0.0]), jnp.array([0.0, 10.0]) / 2.0, 0.1)
     np.testing.assert_allclose(v, [1.0, 0.5])
     np.testing.assert_allclose(p, [0.1, 0.05])

@@ -1,4 +1,4 @@
-"""Predictor: oracles (constant-velocity equilibrium, the rollout itself, sfmnn.goals' filter), the
+"""Predictor: oracles (constant-velocity equilibrium, the rollout itself, sfmnn.predict.goals' filter), the
 rules for degenerate histories, resampling, frames far from the origin, and bad input."""
 
 import jax
@@ -8,16 +8,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import sfmnn.predictor as P
-from sfmnn import fast_goal_filter, fast_rollout, histories
+import sfmnn.predict.predictor as P
 from sfmnn.errors import InputError
-from sfmnn.model import Model
-from sfmnn.navigation import build_navigator
-from sfmnn.nets import NetSpec, init, velocity_term
-from sfmnn.predictor import Prediction, Predictor
-from sfmnn.rollout import rollout
-from sfmnn.scenes import make_scene
-from sfmnn.train import History, TrainConfig
+from sfmnn.learn.model import Model
+from sfmnn.learn.nets import NetSpec, init, velocity_term
+from sfmnn.learn.train_config import History, TrainConfig
+from sfmnn.predict import dynamics_kernel, goals, goals_kernel, histories
+from sfmnn.predict.dynamics import rollout
+from sfmnn.predict.predictor import Prediction, Predictor
+from sfmnn.world.navigation import build_navigator
+from sfmnn.world.scenes import make_scene
 
 DT = 0.1
 SPEED = 1.3  # m/s, the hand-set networks' equilibrium speed
@@ -115,8 +115,8 @@ def test_net2_with_walls_same_as_the_rollout_itself():
 @pytest.mark.parametrize("window", ["filtered", "observed"])
 def test_fast_goal_filter_equals_sfmnn_goals(walls, history, window):
     # "full": the warm-up is the closed-form linear map; "gaps" (samples missing in the first
-    # second): it runs step by step; both must equal sfmnn.goals
-    from sfmnn.goals import GoalConfig
+    # second): it runs step by step; both must equal sfmnn.predict.goals
+    from sfmnn.predict.goals import GoalConfig
 
     m = random_model("net2", seed=3)
     pred = Predictor(m, goal_config=GoalConfig(window=window))
@@ -129,26 +129,28 @@ def test_fast_goal_filter_equals_sfmnn_goals(walls, history, window):
     g = np.broadcast_to(scene.goal_points, (6, 4, 2))
     hist = histories.prepare(pos, DT, None, DT, pred.goal_steps, pred.max_gap, pred.still_speed)
     frame, goal = pred._frame(hist, g, scene.walls if walls else None, 8)
-    fast = np.asarray(P._filter_probabilities(pred, hist, goal, 8, scene=frame)).T[:6]
-    ref = np.asarray(P._filter_probabilities(pred, hist, goal, 8, engine="goals", scene=frame)).T[:6]
+    fast = np.asarray(pred._goal_probabilities(hist, goal, 8, frame)).T[:6]
+    obs, nav, _, _ = pred._filter_observations(hist, 8, frame)
+    est = goals.make_estimator(nav, goal, goals.net2_mode(pred.model), pred.goal_config)
+    ref = np.asarray(est.run(obs.transpose(2, 0, 1)).state.mu)[:6]
     assert not np.allclose(ref, 0.25)  # the filter did move the probabilities
     np.testing.assert_allclose(fast, ref, atol=2e-4)
 
 
 def test_warmup_map_equals_the_filter_run_step_by_step():
     # the closed-form warm-up against gpb1's own step-by-step warm-up: same probabilities
-    from sfmnn.goals import GoalConfig
+    from sfmnn.predict.goals import GoalConfig
 
     m = random_model("net2", seed=3)
     cfg = GoalConfig()
-    c = fast_goal_filter.filter_consts(cfg, 3)
+    c = goals_kernel.filter_consts(cfg, 3)
     rng = np.random.default_rng(2)
     obs = np.cumsum(rng.normal(0.1, 0.05, (20, 2, 8)), axis=0).astype(np.float32)
     goal = rng.normal(0, 8, (8, 3, 2)).astype(np.float32)
     p = {k: jnp.asarray(v) for k, v in m.params.items()}
     args = (p, jnp.float32(1.0), obs, goal, None, None, c)
-    linear = np.asarray(fast_goal_filter.gpb1(m.spec, True, True, *args))
-    stepwise = np.asarray(fast_goal_filter.gpb1(m.spec, True, False, *args))
+    linear = np.asarray(goals_kernel.gpb1(m.spec, True, True, *args))
+    stepwise = np.asarray(goals_kernel.gpb1(m.spec, True, False, *args))
     assert not np.allclose(stepwise, 1 / 3)
     np.testing.assert_allclose(linear, stepwise, atol=1e-5)
 
@@ -275,17 +277,17 @@ def test_output_step_and_horizon(net1):
 
 def test_varying_numbers_of_pedestrians_share_one_compiled_call(net1):
     net1.predict(walk(3))
-    before = fast_rollout.rollout_paths._cache_size()
+    before = dynamics_kernel.rollout_paths._cache_size()
     for n in (1, 2, 5, 7, 8):
         net1.predict(walk(n))
-    assert fast_rollout.rollout_paths._cache_size() == before
+    assert dynamics_kernel.rollout_paths._cache_size() == before
 
 
 def test_warmup_compiles_the_shape_of_the_loop(net1):
     net1.warmup(20, history=10)
-    before = fast_rollout.rollout_paths._cache_size()
+    before = dynamics_kernel.rollout_paths._cache_size()
     net1.predict(walk(17))  # same bucket (32), horizon and step
-    assert fast_rollout.rollout_paths._cache_size() == before
+    assert dynamics_kernel.rollout_paths._cache_size() == before
 
 
 # ---------------------------------------------------------------------------------------------
@@ -402,7 +404,7 @@ def test_bad_goal_and_wall_input(net2, kwargs, match):
 
 
 def test_loading(tmp_path, monkeypatch):
-    from sfmnn.model import save_model
+    from sfmnn.learn.model import save_model
 
     with pytest.raises(InputError, match="unknown pretrained model 'nope'"):
         Predictor.from_pretrained("nope")
@@ -416,7 +418,7 @@ def test_loading(tmp_path, monkeypatch):
     with pytest.raises(InputError, match="available: net1"):
         Predictor.from_pretrained("net2")
     assert Predictor.from_file(folder / "pretrained" / "net1.safetensors").kind == "net1"
-    with pytest.raises(InputError, match="needs a sfmnn.model.Model"):
+    with pytest.raises(InputError, match="needs a sfmnn.learn.model.Model"):
         Predictor("net1")
 
 
@@ -435,3 +437,31 @@ def test_any_history_gives_a_finite_answer(net1, n, t, seed, scale, missing, tim
     pred = net1.predict(pos, **kw)
     assert pred.positions.shape == (n, 48, 2) and np.isfinite(pred.positions).all()
     assert set(pred.status) <= set(P.STATUS)
+
+
+# ---------------------------------------------------------------------------------------------
+# the rules' boundaries
+
+
+@pytest.mark.parametrize("still_speed", [0.2, 1.0])
+def test_still_is_the_average_speed_over_the_window_s_0_9_s(still_speed):
+    """A walker 5 % faster than still_speed is predicted ("ok"), one 5 % slower stands ("still"): the speed
+    is the window's first-to-last displacement over 0.9 s (over 1.0 s the faster one would read 0.945
+    still_speed), both for regular samples and for a history with a gap (resampled)."""
+    pred = Predictor(hand_model("net1"), still_speed=still_speed)
+    pos = np.concatenate([walk(T=12, speed=s * still_speed, heading=0.6) for s in (1.05, 0.95)])
+    assert list(pred.predict(pos).status) == ["ok", "still"]
+    pos[:, 4] = np.nan  # not one time base without gaps: the resampling path
+    assert list(pred.predict(pos).status) == ["ok", "still"]
+
+
+@pytest.mark.parametrize("max_gap", [2.0, 0.5])
+def test_stale_is_a_last_sample_more_than_max_gap_before_the_reference_time(max_gap):
+    """Pedestrians last seen max_gap - 1/64 s and exactly max_gap s before t0 are predicted; one seen
+    max_gap + 1/64 s before is "stale" and stands at its last position (all times exact in binary)."""
+    lags = np.array([0.0, max_gap - 1 / 64, max_gap, max_gap + 1 / 64])
+    times = 4.0 - lags[:, None] - 0.125 * np.arange(9, -1, -1)  # 10 samples 0.125 s apart, 1.125 s
+    pos = walk(4, T=10, dt=0.125)
+    pred = Predictor(hand_model("net1"), max_gap=max_gap).predict(pos, times=times)
+    assert pred.t0 == 4.0 and list(pred.status) == ["ok", "ok", "ok", "stale"]
+    np.testing.assert_array_equal(pred.positions[3], np.repeat(pos[3, -1:], 48, 0))

@@ -5,8 +5,8 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
-from sfmnn.model import load_model
-from sfmnn.recipes import build, cli_commands
+from sfmnn.learn.model import load_model
+from sfmnn.learn.recipes import build, cli_commands
 
 
 @pytest.mark.parametrize("name", ["net1", "net2"])
@@ -22,3 +22,15 @@ def test_net1_is_what_its_recipe_builds():
     rebuilt = build("net1")
     for k, v in shipped.params.items():
         np.testing.assert_allclose(rebuilt.params[k], v, rtol=1e-4, atol=1e-6)
+
+
+def test_net2_is_what_its_recipe_builds():
+    """The shipped net2 is what recipe "net2" trains: same config and validation MSE, parameters within
+    2e-4 (a rebuild here drifts by up to 4.4e-5 in float32 over 300 epochs; one epoch fewer moves
+    every parameter array by 4e-3 or more)."""
+    shipped = load_model(files("sfmnn") / "pretrained" / "net2.safetensors")
+    rebuilt = build("net2")
+    assert rebuilt.config == shipped.config and set(rebuilt.params) == set(shipped.params)
+    assert rebuilt.metrics["val_mse"] == pytest.approx(shipped.metrics["val_mse"], rel=1e-5)
+    for k, v in shipped.params.items():
+        np.testing.assert_allclose(rebuilt.params[k], v, rtol=1e-4, atol=2e-4)

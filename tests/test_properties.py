@@ -26,15 +26,15 @@ from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 from sfmnn.errors import InputError, SfmnnError
-from sfmnn.features import STILL, WINDOW, Features, array_samples, window_features
-from sfmnn.geometry import closest_points, distances_normals
-from sfmnn.goals import GoalConfig, make_estimator, net2_mode, sfm_mode
-from sfmnn.navigation import build_navigator
-from sfmnn.nets import NetSpec, apply, init
-from sfmnn.physics import MAX_EXPONENT, WallParams, wall_force
-from sfmnn.predictor import STATUS, Predictor
-from sfmnn.rollout import rollout
-from sfmnn.scenes import make_scene
+from sfmnn.learn.features import STILL, WINDOW, Features, array_samples, window_features
+from sfmnn.learn.nets import NetSpec, apply, init
+from sfmnn.predict.dynamics import rollout
+from sfmnn.predict.goals import GoalConfig, make_estimator, net2_mode, sfm_mode
+from sfmnn.predict.predictor import STATUS, Predictor
+from sfmnn.world.geometry import closest_points, distances_normals
+from sfmnn.world.navigation import build_navigator
+from sfmnn.world.physics import MAX_EXPONENT, WallParams, wall_force
+from sfmnn.world.scenes import make_scene
 
 N_SIZES = [0, 1, 3, 8]  # Predictor pads N to 8 (one compiled size); the compiled kernels get 0, 1, 3
 SMALL_N = [0, 1, 3]

@@ -18,21 +18,21 @@ from corrupting import check_message, edit_sfmnn_header, resealed, small_dataset
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sfmnn import io
+from sfmnn import files
 from sfmnn.cli import main
-from sfmnn.dataset import Dataset, load_dataset
-from sfmnn.datasets.eth_ucy import Rows, read_benchmark, read_obsmat
+from sfmnn.data.eth_ucy import Rows, read_benchmark, read_obsmat
+from sfmnn.data.synthetic import Dataset, load_dataset
 from sfmnn.errors import DataFileError
-from sfmnn.model import Model, load_model, save_model
-from sfmnn.predictor import Predictor
-from sfmnn.predictor_io import Histories, read_csv, read_eth_ucy
+from sfmnn.learn.model import Model, load_model, save_model
+from sfmnn.predict.predictions_io import TrackHistories, read_csv, read_eth_ucy
+from sfmnn.predict.predictor import Predictor
 
 READERS = {
     "benchmark": read_benchmark,
     "obsmat": read_obsmat,
     "csv": lambda p: read_csv(p, history=None),
     "eth_ucy": read_eth_ucy,
-    "sfmnn_file": lambda p: io.load(p, "dataset", 1),
+    "sfmnn_file": lambda p: files.load(p, "dataset", 1),
     "dataset": load_dataset,
     "model": load_model,
 }
@@ -53,7 +53,7 @@ def check_result(result) -> None:
     if isinstance(result, Rows):
         assert len(result.frame) >= 1 and result.position.shape == (len(result.frame), 2)
         assert np.isfinite(result.position).all() and result.frame.dtype == result.ped.dtype == np.int64
-    elif isinstance(result, Histories):
+    elif isinstance(result, TrackHistories):
         present = ~np.isnan(result.times)
         assert result.positions.shape == result.times.shape + (2,) and len(result.ids) == len(result.positions)
         assert np.isfinite(result.positions[present]).all() and np.isnan(result.positions[~present]).all()
@@ -274,7 +274,7 @@ def test_edited_metadata(work, kind, data, delete):
     """Any one value of the metadata replaced (for a model, with its checksums made valid again: so no
     NaN or inf, which a model's checksum cannot hold)."""
     good = work[1][kind]
-    _, meta = io.load(good, kind, 1)
+    _, meta = files.load(good, kind, 1)
     # (not the model's own checksum: resealing would overwrite that edit and test nothing)
     path_in_meta = data.draw(st.sampled_from([p for p in _paths(meta) if p[0] != "meta_sha256"]), label="path")
     value = data.draw(JSON if kind == "model" else JSON | st.sampled_from([np.nan, np.inf, -np.inf]), label="value")

@@ -2,8 +2,15 @@
 
 import json
 import re
+from functools import partial
+
+import numpy as np
+import pytest
+from fixtures.synthetic_eth_ucy import SCENES, write_eth_ucy
 
 from sfmnn.cli import main
+from sfmnn.experiments import reproduce, table_methods
+from sfmnn.experiments.learned_baselines import load_baseline
 
 
 def test_quick_reproduction_writes_a_complete_report(tmp_path, capsys, monkeypatch):
@@ -22,3 +29,45 @@ def test_quick_reproduction_writes_a_complete_report(tmp_path, capsys, monkeypat
     assert all((out / "models" / f"{name}.safetensors").exists() for name in summary["models"])
     assert summary["datasets"]["cross"]["sims"] == 300 and summary["table"] is None
     assert json.loads((out / "summary.json").read_text())["models"]["net1"]["command"].startswith("sfmnn train net1")
+
+
+LENGTHS = {s: [12, 25] for s in SCENES}  # schoeller: 3 + 16 windows a scene, sgan: 0 + 6
+BEND = {"eth": 0.01, "hotel": 0.02, "univ": 0.03, "zara1": 0.04, "zara2": 0.05}  # m per step^2
+
+
+def _cv_by_hand(bend: float, lengths: list[int], min_future: int) -> tuple[float, float]:
+    """A scene's CV (ADE, FDE) on the fixture: a window scoring K steps errs bend k (k + 1) at step k."""
+    scored = [min(12, n - 8 - s) for n in lengths for s in range(n - 8 - min_future + 1)]
+    ade = [bend * np.mean([k * (k + 1) for k in range(1, big_k + 1)]) for big_k in scored]
+    return float(np.mean(ade)), float(np.mean([bend * big_k * (big_k + 1) for big_k in scored]))
+
+
+def test_table_stage_scores_every_method_on_both_protocols(tmp_path, models, monkeypatch):
+    """The reproduce Table I stage on a tiny data folder: both protocols, five scenes plus the plain-mean
+    average for every column, CV equal to its closed form on the fixture, tables and cached baselines written."""
+    data = write_eth_ucy(tmp_path / "data", LENGTHS, bend=BEND)
+    loo_only = partial(table_methods.TableConfig, learned=("loo",))  # the synthetic-data baselines cost 30 s more
+    monkeypatch.setattr(table_methods, "TableConfig", loo_only)
+    out, summary, log = tmp_path / "r", {}, []
+    lines = reproduce._table_section(out, {"net1-paper": models["net1"], "net1": models["net1"]}, True, data, summary, log.append)
+    columns = {"CV", "CA", "FF (LOO)", "LSTM (LOO)", "SFM-NN paper", "SFM-NN default"}
+    assert set(summary["table"]) == {"schoeller", "sgan"}
+    for protocol, min_future in (("schoeller", 2), ("sgan", 12)):
+        result = summary["table"][protocol]
+        assert result["protocol"] == protocol and list(result["scenes"]) == list(SCENES)
+        assert set(result["average"]) == columns
+        for scene, row in result["scenes"].items():
+            assert set(row) == columns and row["CV"]["n"] == (19 if protocol == "schoeller" else 6)
+            ade, fde = _cv_by_hand(BEND[scene], LENGTHS[scene], min_future)
+            assert (row["CV"]["ade"], row["CV"]["fde"]) == pytest.approx((ade, fde), abs=1e-9)
+            assert f"{protocol},{scene},CV,{ade:.4f},{fde:.4f}," in (out / f"table_{protocol}.csv").read_text()
+        for name in columns:
+            for m in ("ade", "fde"):
+                values = [result["scenes"][s][name][m] for s in SCENES]
+                assert np.isfinite(values).all() and result["average"][name][m] == pytest.approx(np.mean(values))
+        assert f"Protocol `{protocol}`" in "\n".join(lines)
+    assert sorted(p.name for p in out.glob("table_*.md")) == ["table_schoeller.md", "table_sgan.md"]
+    cached = sorted((out / "models").glob("*.safetensors"))
+    assert [p.name for p in cached] == sorted(f"{k}_loo_{s}.safetensors" for k in ("ff", "lstm") for s in SCENES)
+    assert {load_baseline(p).trained_on["fit"]["epochs"] for p in cached} == {3}  # quick trains 3 epochs
+    assert sum("leave-one-out" in msg for msg in log) == 10  # trained once, reused by the second protocol

@@ -12,10 +12,10 @@ from common import PRETRAINED
 from corrupting import check_message, edit_tensor_entry, join_header, resealed, sha256, small_dataset, split_header
 from test_download import DATA, SERVED, Server, folder_handler, names, no_proxies  # noqa: F401 (fixture)
 
-from sfmnn.dataset import load_dataset
-from sfmnn.datasets import download as dl
+from sfmnn.data import download as dl
+from sfmnn.data.synthetic import load_dataset
 from sfmnn.errors import DataFileError, InputError
-from sfmnn.model import load_model, save_model
+from sfmnn.learn.model import load_model, save_model
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "sfmnn"
 
@@ -92,7 +92,7 @@ from importlib import import_module; import_module("pickle")
 
 def test_the_library_never_unpickles_evaluates_or_runs_a_shell():
     files = sorted(SRC.rglob("*.py"))
-    assert len(files) > 20 and SRC / "io.py" in files and SRC / "datasets" / "download.py" in files
+    assert len(files) > 20 and SRC / "files.py" in files and SRC / "data" / "download.py" in files
     found = [f for path in files for f in unsafe(path.read_text(encoding="utf-8"), str(path.relative_to(SRC)))]
     assert found == []
 
@@ -208,10 +208,11 @@ def test_absolute_or_escaping_file_names_are_refused_before_any_request(tmp_path
 @pytest.mark.parametrize("location", ["file:///etc/passwd", "ftp://127.0.0.1/eth/test/biwi_eth.txt",
                                       "data:text/plain,0%201%202%203", "http://127.0.0.1:99999/x"])
 def test_a_redirect_to_another_scheme_is_refused(tmp_path, location):
-    """Refused by the origin check (RedirectRefused) or, for file: and data:, by urllib itself first."""
+    """Refused by the origin check (RedirectRefused) on the redirect response, before requests follows it."""
     with Server(lambda path: (302, {"Location": location}, b"")) as server:
-        with pytest.raises(dl.DownloadError, match=r"(?i)redirect(ion)? (from .* )?to (url '|another host)") as info:
+        with pytest.raises(dl.RedirectRefused, match=r"refused HTTP 302 redirect from .* to another host") as info:
             dl.download(tmp_path / "dest", base_url=server.url, files=SERVED[:1])
+        assert len(server.requests) == 1
     assert "\n" not in str(info.value)
     assert names(tmp_path / "dest") == []
 

@@ -4,10 +4,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from sfmnn.dataset import TRAIN, VAL, load_dataset
-from sfmnn.geometry import distances_normals
-from sfmnn.scenes import make_scene
-from sfmnn.simulate import PAPER_SIMS, SimConfig, draw_runs, simulate, simulate_runs
+from sfmnn.data.simulate import PAPER_SIMS, SimConfig, draw_runs, simulate, simulate_runs
+from sfmnn.data.synthetic import TRAIN, VAL, load_dataset
+from sfmnn.world.geometry import distances_normals
+from sfmnn.world.scenes import make_scene
 
 
 def _straight_runs(tau=0.5, v_d=1.5, m=70.0):
@@ -102,7 +102,7 @@ def test_same_seed_same_bytes_different_seed_different_data(tmp_path):
 
 
 def test_chunking_changes_results_only_by_rounding(monkeypatch):
-    import sfmnn.simulate as sim
+    import sfmnn.data.simulate as sim
 
     cfg = SimConfig(sims=200, seed=4)
     whole = simulate(make_scene("hallway"), cfg)  # one chunk of 256 runs

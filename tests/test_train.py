@@ -6,13 +6,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from sfmnn.data.simulate import SimConfig, simulate
 from sfmnn.errors import InputError
-from sfmnn.features import Features, dataset_samples
-from sfmnn.nets import NetSpec, init, readout
-from sfmnn.physics import WallParams
-from sfmnn.scenes import make_scene
-from sfmnn.simulate import SimConfig, simulate
-from sfmnn.train import EpochReport, TrainConfig, batch_loss, fit, initial_params, mse, train
+from sfmnn.learn.features import Features, dataset_samples
+from sfmnn.learn.nets import NetSpec, init, readout
+from sfmnn.learn.train import EpochReport, TrainConfig, batch_loss, fit, initial_params, mse, train
+from sfmnn.world.physics import WallParams
+from sfmnn.world.scenes import make_scene
 
 
 @pytest.fixture(scope="module")
@@ -126,7 +126,7 @@ def test_progress_is_told_every_epoch(open_data):
     assert [(r.epoch, r.epochs) for r in seen] == [(1, 3), (2, 3), (3, 3)]
     np.testing.assert_allclose([r.val_mse for r in seen], result.history.val_mse)
     summary = result.summary()
-    assert set(summary) == {"train_mse", "val_mse", "params", "epochs", "seconds"}
+    assert set(summary) == {"train_mse", "val_mse", "params", "epochs"}
     assert summary["params"] == 122 and summary["epochs"] == 3
     m = result.metrics
     assert m["paper_train_mse"] == 8.98e-5 and m["units"] == "(m/s^2)^2"

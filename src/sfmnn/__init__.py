@@ -1,16 +1,49 @@
-"""sfmnn: pedestrian motion prediction with a neural network wired as the Social Force Model."""
+"""sfmnn: pedestrian motion prediction with a neural network wired as the Social Force Model.
+
+The public names: the Predictor (for planners), the error types, and what a user needs to simulate,
+train, save and load a model. All but the errors are imported on first use, so `import sfmnn` stays
+light (no jax). Everything else lives on its floor (docs/architecture.md): sfmnn.world, sfmnn.data,
+sfmnn.learn, sfmnn.predict, sfmnn.experiments.
+"""
 
 from sfmnn.errors import DataFileError, InputError, SfmnnError
+from sfmnn.version import __version__
 
-__version__ = "0.1.0"
+# public name -> the module that defines it (__getattr__ imports it; tests/test_architecture.py checks both agree)
+_LAZY = {
+    "Predictor": "sfmnn.predict.predictor",
+    "Prediction": "sfmnn.predict.predictor",
+    "Model": "sfmnn.learn.model",
+    "load_model": "sfmnn.learn.model",
+    "save_model": "sfmnn.learn.model",
+    "TrainConfig": "sfmnn.learn.train_config",
+    "train": "sfmnn.learn.train",
+    "SimConfig": "sfmnn.data.simulate",
+    "simulate": "sfmnn.data.simulate",
+    "make_scene": "sfmnn.world.scenes",
+}
 
-__all__ = ["DataFileError", "InputError", "Predictor", "SfmnnError", "__version__"]
+__all__ = ["DataFileError", "InputError", "SfmnnError", "__version__", *_LAZY]
 
 
 def __getattr__(name):
-    """sfmnn.Predictor, imported on first use (it loads jax), so `import sfmnn` stays light."""
-    if name == "Predictor":
-        from sfmnn.predictor import Predictor
+    """The public names of _LAZY, imported on first use (they load jax); plain imports, no importlib."""
+    if name in ("Predictor", "Prediction"):
+        from sfmnn.predict import predictor as module
+    elif name in ("Model", "load_model", "save_model"):
+        from sfmnn.learn import model as module
+    elif name == "TrainConfig":
+        from sfmnn.learn import train_config as module
+    elif name == "train":
+        from sfmnn.learn import train as module
+    elif name in ("SimConfig", "simulate"):
+        from sfmnn.data import simulate as module
+    elif name == "make_scene":
+        from sfmnn.world import scenes as module
+    else:
+        raise AttributeError(f"module 'sfmnn' has no attribute {name!r}")
+    return getattr(module, name)
 
-        return Predictor
-    raise AttributeError(f"module 'sfmnn' has no attribute {name!r}")
+
+def __dir__():
+    return sorted(__all__)

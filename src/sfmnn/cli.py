@@ -6,10 +6,11 @@ import os
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 
-from sfmnn import __version__
 from sfmnn.errors import InputError, SfmnnError
+from sfmnn.version import __version__
 
 
 class _Parser(argparse.ArgumentParser):
@@ -44,9 +45,9 @@ def _emit(args, obj: dict, text: str) -> None:
 
 
 def cmd_simulate(args) -> None:
-    from sfmnn.io import check_writable
-    from sfmnn.scenes import make_scene
-    from sfmnn.simulate import PAPER_SIMS, SimConfig, simulate
+    from sfmnn.data.simulate import PAPER_SIMS, SimConfig, simulate
+    from sfmnn.files import check_writable
+    from sfmnn.world.scenes import make_scene
 
     scene = make_scene(args.scene)
     cfg = SimConfig(sims=args.sims or PAPER_SIMS[args.scene], seed=args.seed, initial=args.initial)
@@ -62,7 +63,7 @@ def cmd_simulate(args) -> None:
 
 
 def cmd_info(args) -> None:
-    from sfmnn.dataset import load_dataset
+    from sfmnn.data.synthetic import load_dataset
 
     summary = load_dataset(args.path).summary() | {"path": str(args.path)}
     lines = [f"{k}: {v}" for k, v in summary.items()]
@@ -70,9 +71,9 @@ def cmd_info(args) -> None:
 
 
 def cmd_plot(args) -> None:
-    from sfmnn.dataset import load_dataset
-    from sfmnn.io import check_writable
-    from sfmnn.plots import plot_dataset
+    from sfmnn.data.synthetic import load_dataset
+    from sfmnn.experiments.plots import plot_dataset
+    from sfmnn.files import check_writable
 
     dataset = load_dataset(args.path)
     check_writable(args.out)
@@ -81,9 +82,9 @@ def cmd_plot(args) -> None:
 
 
 def cmd_train(args) -> None:
-    from sfmnn.io import check_writable
-    from sfmnn.model import save_model
-    from sfmnn.train import TrainConfig, checkpoint_epoch, train
+    from sfmnn.files import check_writable
+    from sfmnn.learn.model import save_model
+    from sfmnn.learn.train import TrainConfig, checkpoint_epoch, train
 
     cfg = TrainConfig(net=args.net, wall_form=args.wall_form, epochs=args.epochs, batch=args.batch, lr=args.lr,
                       seed=args.seed, target=args.target, noise=args.noise)
@@ -95,20 +96,22 @@ def cmd_train(args) -> None:
         raise InputError(f"checkpoint {checkpoint} exists from an interrupted run: pass --resume to continue it, or delete it")
     done = checkpoint_epoch(checkpoint) if args.resume else 0
     update, close = _progress(args, cfg.epochs, f"train {args.net}", unit="epoch", initial=done)
+    start = time.perf_counter()
     try:
         result = train(args.data, cfg, checkpoint=checkpoint, resume=args.resume, progress=lambda report: update(1))
     finally:
         close()
     save_model(args.out, result)
     checkpoint.unlink(missing_ok=True)
-    summary = result.summary() | {"path": str(args.out), "net": args.net, "paper_train_mse": result.metrics["paper_train_mse"]}
+    summary = result.summary() | {"seconds": time.perf_counter() - start, "path": str(args.out), "net": args.net,
+                                  "paper_train_mse": result.metrics["paper_train_mse"]}
     _emit(args, summary, f"wrote {args.out}: {args.net}, {summary['params']} parameters, train MSE {summary['train_mse']:.3g}, "
                          f"validation MSE {summary['val_mse']:.3g} ({result.metrics['units']}; paper's training MSE "
                          f"{summary['paper_train_mse']:.3g}), {summary['seconds']:.1f} s")
 
 
 def _readout_text(info: dict) -> str:
-    from sfmnn.io import is_number
+    from sfmnn.files import is_number
 
     r, sim = info["readout"], info["readout"].get("simulated") or {}
 
@@ -133,7 +136,7 @@ def _readout_text(info: dict) -> str:
 
 
 def cmd_inspect(args) -> None:
-    from sfmnn.model import describe
+    from sfmnn.learn.model import describe
 
     info = describe(args.model)
     flat = {k: info["readout"].get(k) for k in ("v_d", "tau", "inv_tau", "A", "B")} | info
@@ -141,10 +144,10 @@ def cmd_inspect(args) -> None:
 
 
 def cmd_plot_forces(args) -> None:
-    from sfmnn.dataset import load_dataset
-    from sfmnn.io import check_writable
-    from sfmnn.model import load_model
-    from sfmnn.plots import plot_forces
+    from sfmnn.data.synthetic import load_dataset
+    from sfmnn.experiments.plots import plot_forces
+    from sfmnn.files import check_writable
+    from sfmnn.learn.model import load_model
 
     model, dataset = load_model(args.model), load_dataset(args.data)
     if not 0 <= args.run < dataset.sims:
@@ -155,12 +158,12 @@ def cmd_plot_forces(args) -> None:
 
 
 def cmd_evaluate(args) -> None:
-    from sfmnn.datasets.download import resolve_data_dir
-    from sfmnn.evaluate import PAPER_TABLE, evaluate_eth_ucy, markdown_table, write_tables
-    from sfmnn.model import load_model
-    from sfmnn.neural_baselines import FitConfig
-    from sfmnn.recipes import build
-    from sfmnn.table import LEARNED, TableConfig, table_methods
+    from sfmnn.data.download import resolve_data_dir
+    from sfmnn.experiments.benchmark import PAPER_TABLE, evaluate_eth_ucy, markdown_table, write_tables
+    from sfmnn.experiments.learned_baselines import FitConfig
+    from sfmnn.experiments.table_methods import LEARNED, TableConfig, table_methods
+    from sfmnn.learn.model import load_model
+    from sfmnn.learn.recipes import build
 
     data_dir = resolve_data_dir(args.data_dir)
     learned = () if args.learned == "none" else tuple(x for x in args.learned.split(",") if x)
@@ -184,7 +187,7 @@ def cmd_evaluate(args) -> None:
 
 
 def cmd_goals(args) -> None:
-    from sfmnn.goal_experiments import goals_report
+    from sfmnn.experiments.goal_experiments import goals_report
 
     if args.noise < 0:
         raise InputError(f"--noise must be >= 0 m, got {args.noise}")
@@ -213,9 +216,9 @@ def _points(text: str | None, what: str):
 
 
 def cmd_predict(args) -> None:
-    from sfmnn.io import check_writable
-    from sfmnn.predictor import Predictor
-    from sfmnn.predictor_io import read_histories, write_prediction
+    from sfmnn.files import check_writable
+    from sfmnn.predict.predictions_io import read_histories, write_prediction
+    from sfmnn.predict.predictor import Predictor
 
     is_file = args.model.endswith(".safetensors") or Path(args.model).exists()
     predictor = Predictor.from_file(args.model) if is_file else Predictor.from_pretrained(args.model)
@@ -238,7 +241,7 @@ def cmd_predict(args) -> None:
 
 
 def cmd_reproduce(args) -> None:
-    from sfmnn.reproduce import reproduce
+    from sfmnn.experiments.reproduce import reproduce
 
     log = None if args.quiet or args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
     report = reproduce(Path(args.out), quick=args.quick, seed=args.seed, data_dir=args.data_dir, log=log)
@@ -246,7 +249,7 @@ def cmd_reproduce(args) -> None:
 
 
 def cmd_data_download(args) -> None:
-    from sfmnn.datasets.download import DEFAULT_BASE_URL, download, resolve_data_dir
+    from sfmnn.data.download import DEFAULT_BASE_URL, download, resolve_data_dir
 
     folder = resolve_data_dir(args.dir, must_exist=False)
     say = None if args.quiet or args.json else (lambda path, status: print(f"{status}: {path}", file=sys.stderr))
@@ -257,7 +260,7 @@ def cmd_data_download(args) -> None:
 
 
 def cmd_data_verify(args) -> int:
-    from sfmnn.datasets.download import resolve_data_dir, verify
+    from sfmnn.data.download import resolve_data_dir, verify
 
     folder = resolve_data_dir(args.dir)
     problems = verify(folder)
@@ -302,7 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch", type=_positive_int, default=128, help="samples per Adam step (default 128)")
     p.add_argument("--lr", type=float, default=0.005, help="Adam learning rate (default 0.005)")
     p.add_argument("--seed", type=int, default=0, help="initial weights and shuffling (default 0)")
-    p.add_argument("--wall-form", choices=["sum", "closest"], default="sum", help="Net2's wall branch: summed over segments (default) or the closest wall (paper)")
+    p.add_argument("--wall-form", choices=["sum", "closest"], default="sum",
+                   help="Net2's wall branch: summed over segments (default) or the closest wall (paper)")
     p.add_argument("--target", choices=["accel", "force"], default="accel", help="force per unit mass (default) or in N (paper)")
     p.add_argument("--noise", type=float, default=0.0, help="m, sd of Gaussian noise on the observed positions (default 0)")
     p.add_argument("--checkpoint", type=Path, help="checkpoint file written every epoch (default: OUT.checkpoint)")

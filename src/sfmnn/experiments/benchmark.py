@@ -1,0 +1,118 @@
+"""The ETH/UCY benchmark table (paper Table I): every method on the five leave-one-out test scenes.
+
+A method maps observed positions (N, 8, 2) m at step dt s of a scene to predictions (N, 12, 2) m at
+the 12 benchmark times (the scene's name lets leave-one-out models pick the one trained without it).
+A scene's value is the mean over its windows; the average is the plain mean of the five scenes.
+The paper's own numbers are kept apart, as quoted reference columns.
+"""
+
+import csv
+import io
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from sfmnn.data.eth_ucy import FUTURE_STEPS, SCENES, scene_windows, step_seconds
+from sfmnn.errors import InputError
+from sfmnn.experiments.metrics import ade, fde, scene_mean
+
+Method = Callable[[np.ndarray, float, str], np.ndarray]
+
+LABELS = {"eth": "ETH", "hotel": "Hotel", "univ": "UCY", "zara1": "Zara1", "zara2": "Zara2"}
+PAPER_ORDER = ("hotel", "eth", "univ", "zara1", "zara2")  # the row order of the paper's Table I
+
+# Paper Table I, quoted: method -> scene -> (ADE, FDE) m; "average" as printed.
+PAPER_TABLE = {
+    "CV": {"hotel": (0.27, 0.51), "eth": (0.58, 1.15), "univ": (0.46, 1.02), "zara1": (0.34, 0.76), "zara2": (0.31, 0.69), "average": (0.39, 0.83)},
+    "CA": {"hotel": (0.95, 2.41), "eth": (1.35, 3.29), "univ": (0.79, 2.03), "zara1": (0.59, 1.50), "zara2": (0.50, 1.30), "average": (0.84, 2.11)},
+    "FF": {"hotel": (1.59, 3.12), "eth": (0.67, 1.32), "univ": (0.69, 1.38), "zara1": (0.39, 0.81), "zara2": (0.38, 0.77), "average": (0.74, 1.48)},
+    "LSTM": {"hotel": (0.15, 0.33), "eth": (0.60, 1.31), "univ": (0.52, 1.25), "zara1": (0.43, 0.93), "zara2": (0.51, 1.09), "average": (0.44, 0.98)},
+    "SFM-NN": {"hotel": (0.36, 0.82), "eth": (0.68, 1.63), "univ": (0.46, 1.12), "zara1": (0.35, 0.85), "zara2": (0.38, 0.95), "average": (0.45, 1.07)},
+}
+
+
+def evaluate_eth_ucy(
+    data_dir, methods: dict[str, Method], protocol: str = "schoeller", eth_true_time: bool = False, scenes=SCENES
+) -> dict:
+    """Score every method on every scene's test windows.
+
+    Returns {"protocol", "eth_true_time", "scenes": {scene: {method: {"ade", "fde", "n"}}},
+    "average": {method: {"ade", "fde"}}} with distances in m.
+    """
+    result = {"protocol": protocol, "eth_true_time": eth_true_time, "scenes": {}, "average": {}}
+    for scene in scenes:
+        w = scene_windows(data_dir, scene, "test", protocol)
+        dt = step_seconds(scene, eth_true_time)
+        row = {}
+        for name, predict in methods.items():
+            predicted = np.asarray(predict(w.observed, dt, scene))
+            if predicted.shape != w.future.shape:
+                raise InputError(f"method {name} returned shape {predicted.shape}, expected {w.future.shape}")
+            row[name] = {
+                "ade": scene_mean(ade(predicted, w.future, w.mask)),
+                "fde": scene_mean(fde(predicted, w.future, w.mask)),
+                "n": int(len(w.observed)),
+            }
+        result["scenes"][scene] = row
+    for name in methods:
+        result["average"][name] = {
+            m: float(np.mean([result["scenes"][s][name][m] for s in scenes])) for m in ("ade", "fde")
+        }
+    return result
+
+
+def sample_path(path: np.ndarray, dt_path: float, times: np.ndarray) -> np.ndarray:
+    """Positions of paths (N, S, 2) sampled every dt_path s (first sample at dt_path) at `times` (s),
+    by linear interpolation; times beyond the path's end take its last sample. Returns (N, len(times), 2)."""
+    u = np.clip(np.asarray(times) / dt_path - 1.0, 0.0, path.shape[1] - 1)
+    left = np.minimum(np.floor(u).astype(int), max(path.shape[1] - 2, 0))
+    w = (u - left)[None, :, None]
+    right = np.minimum(left + 1, path.shape[1] - 1)
+    return (1 - w) * path[:, left] + w * path[:, right]
+
+
+def horizon_times(dt: float) -> np.ndarray:
+    """The 12 scored future times k dt, s."""
+    return dt * np.arange(1, FUTURE_STEPS + 1)
+
+
+def markdown_table(result: dict, reference: bool = True) -> str:
+    """The paper's Table I layout: ADE then FDE, scenes as rows, one column per method; the paper's
+    quoted numbers follow as columns marked "(paper, quoted)"."""
+    methods = list(result["average"])
+    quoted = [m for m in PAPER_TABLE] if reference else []
+    head = ["Metric", "Dataset"] + methods + [f"{m} (paper, quoted)" for m in quoted]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    scenes = [s for s in PAPER_ORDER if s in result["scenes"]]
+    for k, metric in enumerate(("ade", "fde")):
+        for scene in scenes + ["average"]:
+            row = result["average"] if scene == "average" else result["scenes"][scene]
+            label = "Average" if scene == "average" else LABELS[scene]
+            cells = [f"{row[m][metric]:.2f}" for m in methods] + [f"{PAPER_TABLE[m][scene][k]:.2f}" for m in quoted]
+            lines.append(f"| {metric.upper()} | {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def csv_table(result: dict) -> str:
+    """One row per (scene, method): scene, method, ade, fde, n; then the averages (n empty)."""
+    buf = io.StringIO()
+    out = csv.writer(buf, lineterminator="\n")
+    out.writerow(["protocol", "scene", "method", "ade_m", "fde_m", "windows"])
+    for scene, row in result["scenes"].items():
+        for method, v in row.items():
+            out.writerow([result["protocol"], scene, method, f"{v['ade']:.4f}", f"{v['fde']:.4f}", v["n"]])
+    for method, v in result["average"].items():
+        out.writerow([result["protocol"], "average", method, f"{v['ade']:.4f}", f"{v['fde']:.4f}", ""])
+    return buf.getvalue()
+
+
+def write_tables(result: dict, out: Path) -> list[Path]:
+    """Write table_<protocol>.md and .csv into out (atomically); returns their paths."""
+    from sfmnn.files import atomic_write
+
+    stem = out / f"table_{result['protocol']}"
+    return [
+        atomic_write(stem.with_suffix(".md"), markdown_table(result).encode()),
+        atomic_write(stem.with_suffix(".csv"), csv_table(result).encode()),
+    ]

@@ -1,0 +1,182 @@
+"""`sfmnn reproduce`: the paper's pipeline on built-in defaults, written as DIR/report.md with figures.
+
+Stages: simulate the datasets; train Net1 and Net2 (the paper's recipes and ours); read the weights out
+in physical units; the force-validation and open-loop figures; the multi-goal experiments; Table I when
+the ETH/UCY data is at hand. Every table row names the command that reproduces its numbers alone.
+"""
+
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from sfmnn.data.simulate import PAPER_SIMS, SimConfig, simulate
+from sfmnn.data.synthetic import VAL
+from sfmnn.errors import SfmnnError
+from sfmnn.experiments.plots import plot_dataset, plot_forces, plot_open_loop
+from sfmnn.files import atomic_write
+from sfmnn.learn.model import Model, load_model, save_model
+from sfmnn.learn.recipes import RECIPES, cli_commands, data_stem
+from sfmnn.learn.train import train
+from sfmnn.version import __version__
+from sfmnn.world.scenes import make_scene
+
+QUICK_SIMS = {"open": 200, "cross": 300, "hallway": 60}
+QUICK_EPOCHS = 20
+DATASETS = {  # file stem -> (scene, how its SimConfig differs from the default)
+    "open": ("open", {}),
+    "open-walking": ("open", {"initial": "walking"}),
+    "cross": ("cross", {}),
+    "hallway": ("hallway", {}),
+}
+MODELS = ("net1-paper", "net1", "net2-paper", "net2")  # recipes trained, each on its dataset above
+
+
+def _sim_command(stem: str, cfg: SimConfig) -> str:
+    scene, extra = DATASETS[stem]
+    flags = "".join(f" --{k} {v}" for k, v in extra.items())
+    return f"sfmnn simulate {scene} --sims {cfg.sims} --seed {cfg.seed}{flags} --out data/{stem}.safetensors"
+
+
+def _fmt(v, spec=".3g"):
+    return "n/a" if v is None else format(v, spec)
+
+
+def reproduce(out: Path, quick: bool = False, seed: int = 0, data_dir=None, log=None) -> dict:
+    """Run every stage into `out`; returns the summary also written to out/summary.json. log(msg) narrates.
+
+    data_dir: the ETH/UCY folder for Table I (None: $SFMNN_DATA_DIR, else the table is skipped with a note).
+    """
+    say = log or (lambda msg: None)
+    out.mkdir(parents=True, exist_ok=True)
+    sims = QUICK_SIMS if quick else PAPER_SIMS
+    summary = {"quick": quick, "seed": seed, "version": __version__, "datasets": {}, "models": {}}
+    lines = [f"# sfmnn reproduction of the paper ({'quick' if quick else 'full'} run)", "",
+             f"sfmnn {__version__}, seed {seed}. Every number below comes from the command beside it "
+             "(run from this folder); the paper's reported values are quoted in their own columns.", ""]
+
+    lines += ["## 1. Synthetic datasets (paper section IV)", "",
+              "| dataset | runs | samples | reached goal | train/val runs | command |", "|---|---|---|---|---|---|"]
+    datasets = {}
+    for stem, (scene, extra) in DATASETS.items():
+        cfg = SimConfig(sims=sims[scene], seed=seed, **extra)
+        say(f"simulating {stem} ({cfg.sims} runs)")
+        ds = simulate(make_scene(scene), cfg)
+        ds.save(out / "data" / f"{stem}.safetensors")
+        plot_dataset(ds, out / f"data_{stem}.png")
+        datasets[stem] = ds
+        s = summary["datasets"][stem] = ds.summary()
+        lines.append(f"| {stem} | {s['sims']} | {s['samples']} | {s['reached_goal']} | {s['train_runs']}/{s['val_runs']} | `{_sim_command(stem, cfg)}` |")
+    lines += [""] + [f"![{stem}](data_{stem}.png)" for stem in DATASETS] + [""]
+
+    lines += ["## 2. Training Net1 and Net2", "",
+              "MSE of the force per unit mass ((m/s^2)^2, our target) and of the force in N^2; the paper quotes "
+              "training MSE 8.98e-5 (Net1) and 1.20e-3 (Net2) without saying how forces were scaled (docs/networks.md).", "",
+              "| model | data | params | epochs | train MSE | val MSE | val MSE (N^2) | paper train MSE | seconds | command |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    models: dict[str, Model] = {}
+    for name in MODELS:
+        r, stem = RECIPES[name], data_stem(name)
+        cfg = replace(r.train, epochs=QUICK_EPOCHS) if quick else r.train
+        say(f"training {name} ({cfg.net}, {cfg.epochs} epochs)")
+        start = time.perf_counter()
+        result = train(out / "data" / f"{stem}.safetensors", cfg)
+        seconds = time.perf_counter() - start
+        command = cli_commands(name, epochs=cfg.epochs)[1]
+        save_model(out / "models" / f"{name}.safetensors", result)
+        models[name] = load_model(out / "models" / f"{name}.safetensors")
+        m = result.metrics
+        summary["models"][name] = result.summary() | {"seconds": seconds, "val_mse_N2": m["val_mse_N2"], "command": command, "readout": models[name].readout()}
+        lines.append(f"| {name} | {stem} | {result.summary()['params']} | {cfg.epochs} | {m['train_mse']:.3g} | {m['val_mse']:.3g} | "
+                     f"{m['val_mse_N2']:.3g} | {m['paper_train_mse']:.3g} | {seconds:.1f} | `{command}` |")
+
+    lines += ["", "## 3. What the weights mean (physical read-out)", "",
+              "| model | v_d at typical speed (m/s) | tau (s) | A (N) | B (m) | simulated with | command |", "|---|---|---|---|---|---|---|"]
+    for name, model in models.items():
+        ro = model.readout()
+        sim = ro.get("simulated") or {}
+
+        def span(key, sim=sim):
+            return "U[{:.2f}, {:.2f}]".format(*sim[key]) if sim.get(key) else "?"
+
+        truth = f"v_d {span('v_d')}, tau {span('tau')}" + (f", A {sim.get('A')}, B {sim.get('B')}" if model.spec.kind == "net2" else "")
+        lines.append(f"| {name} | {_fmt(ro['v_d'])} at {ro['typical_speed']:.2f} | {_fmt(ro['tau'])} | {_fmt(ro.get('A'))} | "
+                     f"{_fmt(ro.get('B'))} | {truth} | `sfmnn inspect models/{name}.safetensors` |")
+
+    say("force validation and open-loop figures")
+    cross_val = int(datasets["cross"].runs(VAL)[0])
+    figures = {
+        "forces_cross.png": (plot_forces, models["net2"], "cross", cross_val),
+        "forces_hallway.png": (plot_forces, models["net2"], "hallway", 0),
+        "forces_open.png": (plot_forces, models["net1-paper"], "open", int(datasets["open"].runs(VAL)[0])),
+    }
+    lines += ["", "## 4. Force validation (paper Fig. 5 and 6) and open loop (Fig. 7)", ""]
+    for fig, (draw, model, stem, run) in figures.items():
+        draw(model, datasets[stem], run, out / fig)
+        kind = "net2" if model.spec.kind == "net2" else "net1-paper"
+        lines += [f"`sfmnn plot-forces --model models/{kind}.safetensors --data data/{stem}.safetensors --run {run} --out {fig}`", "",
+                  f"![{fig}]({fig})", ""]
+    plot_open_loop(models["net2"], datasets["cross"], datasets["cross"].runs(VAL)[:6], out / "open_loop_cross.png")
+    lines += ["Open-loop Net2 predictions in `cross` (6 validation runs):", "", "![open loop](open_loop_cross.png)", ""]
+
+    lines += _goals_section(out, models["net2"], quick, summary, say)
+    lines += ["## 6. ETH/UCY benchmark (paper Table I)", ""]
+    lines += _table_section(out, models, quick, data_dir, summary, say)
+    summary_text = json.dumps(summary, indent=2, sort_keys=True, default=str)
+    atomic_write(out / "summary.json", summary_text.encode())
+    atomic_write(out / "report.md", ("\n".join(lines) + "\n").encode())
+    return summary
+
+
+def _goals_section(out: Path, model: Model, quick: bool, summary: dict, say) -> list[str]:
+    """Multi-goal estimation in cross (paper Fig. 4) and hallway (Fig. 8-9): Net2 against the oracle."""
+    from sfmnn.experiments.goal_experiments import goals_report
+
+    runs = 60 if quick else None
+    lines = ["## 5. Multi-goal intent estimation (paper Fig. 4, 8, 9)", "",
+             "Fraction of runs whose most probable goal is the true one, at seconds since the start and at "
+             "fractions of each run's duration; the oracle is the same estimator with the true SFM and each run's "
+             "parameters. The paper reports, for one example, the correct goal found after about 2 s (corridor).", "",
+             "| scene | noise (m) | model | 1 s | 2 s | 3 s | 4 s | 25% | 50% | 75% | command |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    summary["goals"] = {}
+    for scene in ("cross", "hallway"):
+        for noise in (0.0, 0.03):
+            say(f"goal estimation in {scene}, noise {noise} m")
+            r = goals_report(model, scene, runs=runs, noise=noise, out=out)
+            summary["goals"][f"{scene}@{noise}"] = r
+            command = f"sfmnn goals --model models/net2.safetensors --scene {scene} --noise {noise}" + (f" --runs {runs}" if runs else "") + " --out ."
+            for label, acc in (("Net2", r), ("oracle", r["oracle"])):
+                cells = [f"{v:.2f}" for v in acc["accuracy_at"].values()] + [f"{v:.2f}" for v in acc["accuracy_at_fraction"].values()]
+                lines.append(f"| {scene} | {noise} | {label} | " + " | ".join(cells) + f" | `{command}` |")
+    figures = sorted(p.name for p in out.glob("goals_*.png"))
+    return lines + [""] + [f"![{name}]({name})" for name in figures] + [""]
+
+
+def _table_section(out: Path, models: dict, quick: bool, data_dir, summary: dict, say) -> list[str]:
+    """Table I for both protocols, or a note on how to get the data."""
+    from sfmnn.data.download import resolve_data_dir
+    from sfmnn.experiments.benchmark import evaluate_eth_ucy, markdown_table, write_tables
+    from sfmnn.experiments.learned_baselines import FitConfig
+    from sfmnn.experiments.table_methods import TableConfig, table_methods
+
+    try:
+        folder = resolve_data_dir(data_dir)
+    except SfmnnError as exc:
+        summary["table"] = None
+        return [f"Not run: {exc}.", "", "Then: `sfmnn reproduce --out DIR --data-dir DATA` or "
+                "`sfmnn evaluate eth-ucy --data-dir DATA`.", ""]
+    cfg = TableConfig(fit=FitConfig(epochs=3) if quick else FitConfig())
+    columns = {"SFM-NN paper": models["net1-paper"], "SFM-NN default": models["net1"]}
+    lines, summary["table"] = [], {}
+    for protocol in ("schoeller", "sgan"):
+        say(f"ETH/UCY table, protocol {protocol}")
+        start = time.perf_counter()
+        methods = table_methods(folder, columns, cfg, cache=out / "models", log=say)
+        result = evaluate_eth_ucy(folder, methods, protocol=protocol)
+        write_tables(result, out)
+        summary["table"][protocol] = result
+        lines += [f"Protocol `{protocol}` ({time.perf_counter() - start:.0f} s). SFM-NN columns: "
+                  "`models/net1-paper.safetensors` and `models/net1.safetensors`. Command: "
+                  f"`sfmnn evaluate eth-ucy --data-dir DATA --protocol {protocol} --model models/net1-paper.safetensors "
+                  f"--model models/net1.safetensors --baseline-epochs {cfg.fit.epochs} --out .`", "", markdown_table(result), ""]
+    return lines

@@ -1,0 +1,121 @@
+"""The methods of the benchmark table: CV, CA, FF and LSTM (trained on synthetic data and leave-one-out
+on ETH/UCY), and SFM-NN models rolled out from 1 s of observation (DESIGN 2.8).
+
+Learned baselines are trained when first needed and kept in a cache folder (reused when their training
+config and data match), so a second table costs only the predictions.
+"""
+
+import json
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from sfmnn.data.eth_ucy import resample
+from sfmnn.data.simulate import SimConfig, simulate
+from sfmnn.data.synthetic import TRAIN, VAL
+from sfmnn.errors import DataFileError, InputError
+from sfmnn.experiments.baselines import constant_acceleration, constant_velocity
+from sfmnn.experiments.benchmark import Method, horizon_times, sample_path
+from sfmnn.experiments.learned_baselines import FFSpec, FitConfig, LSTMSpec, eth_ucy_windows, fit, load_baseline, save_baseline, synthetic_windows
+from sfmnn.learn.model import Model
+from sfmnn.learn.nets import DT
+from sfmnn.predict.dynamics import rollout
+from sfmnn.world.scenes import make_scene
+
+LEARNED = ("synthetic", "loo")  # FF/LSTM trainings: on the synthetic open data, and leave-one-out on ETH/UCY
+
+
+@dataclass(frozen=True)
+class TableConfig:
+    """Which learned baselines the table trains, and how."""
+
+    learned: tuple[str, ...] = LEARNED  # subset of LEARNED; () for CV, CA and SFM-NN only
+    fit: FitConfig = field(default_factory=FitConfig)  # FF/LSTM training
+    synthetic: SimConfig = field(default_factory=lambda: SimConfig(sims=800, seed=0))  # their synthetic data
+    protocol: str = "schoeller"  # windows the leave-one-out baselines train on
+
+    def __post_init__(self):
+        unknown = set(self.learned) - set(LEARNED)
+        if unknown:
+            raise InputError(f"unknown learned baselines {sorted(unknown)}; choose from {', '.join(LEARNED)}")
+
+
+def sfmnn_method(model: Model) -> Method:
+    """SFM-NN as in the paper: the last 1 s (10 samples at 0.1 s, resampled from the observations),
+    rolled out open loop over the horizon, read at the benchmark times."""
+    scale = model.accel_scale
+    if model.spec.kind != "net1":
+        raise InputError(f"the ETH/UCY table needs a net1 model (open space, no goals), got {model.spec.kind}")
+
+    def predict(observed, dt, scene):
+        windows = resample(observed, dt, DT, n_out=10)
+        steps = int(np.ceil(len(horizon_times(dt)) * dt / DT - 1e-9))
+        path = np.asarray(rollout(model.spec, model.params, windows, steps=steps, accel_scale=scale))
+        return sample_path(path, DT, horizon_times(dt))
+
+    return predict
+
+
+def _cached(path: Path | None, record: dict, train):
+    """A baseline from `path` if it was trained as `record` says (same fit config and data), else
+    train() it, stamp it with `record` and save it there."""
+    record = json.loads(json.dumps(record))  # as it reads back from a file (tuples become lists)
+    if path is not None and path.exists():
+        try:
+            model = load_baseline(path)
+            if model.trained_on == record:
+                return model
+        except DataFileError:
+            pass  # a damaged or foreign cache entry is retrained and replaced
+    model = replace(train(), trained_on=record)
+    if path is not None:
+        save_baseline(path, model)
+    return model
+
+
+def learned_methods(data_dir, cfg: TableConfig, cache: Path | None = None, log=None) -> dict[str, Method]:
+    """FF and LSTM columns: "<net> (synthetic)" trained once on cfg.synthetic, "<net> (LOO)" trained per scene."""
+    say = log or (lambda msg: None)
+    specs = {"FF": FFSpec(), "LSTM": LSTMSpec()}
+    methods: dict[str, Method] = {}
+    where = (lambda name: None) if cache is None else (lambda name: cache / f"{name}.safetensors")
+    if "synthetic" in cfg.learned:
+        record = {"fit": asdict(cfg.fit), "data": "synthetic open", "sim": asdict(cfg.synthetic)}
+        data = []  # simulated on first need, then shared by FF and LSTM
+
+        def trainer(name, spec):
+            def train():
+                if not data:
+                    data.append(simulate(make_scene("open"), cfg.synthetic))
+                say(f"training {name} on synthetic open data")
+                return fit(spec, synthetic_windows(data[0], TRAIN), synthetic_windows(data[0], VAL), cfg.fit)
+            return train
+
+        for name, spec in specs.items():
+            model = _cached(where(f"{spec.kind}_synthetic"), record | {"sizes": asdict(spec)}, trainer(name, spec))
+            methods[f"{name} (synthetic)"] = lambda o, dt, scene, m=model: m.predict(o)
+    if "loo" in cfg.learned:
+        for name, spec in specs.items():
+            def per_scene(observed, dt, scene, spec=spec, name=name):
+                record = {"fit": asdict(cfg.fit), "data": "eth_ucy leave-one-out", "scene": scene,
+                          "protocol": cfg.protocol, "sizes": asdict(spec)}
+
+                def train():
+                    say(f"training {name} leave-one-out for {scene}")
+                    return fit(spec, eth_ucy_windows(data_dir, scene, "train", cfg.protocol),
+                               eth_ucy_windows(data_dir, scene, "val", cfg.protocol), cfg.fit)
+                return _cached(where(f"{spec.kind}_loo_{scene}"), record, train).predict(observed)
+            methods[f"{name} (LOO)"] = per_scene
+    return methods
+
+
+def table_methods(data_dir, models: dict[str, Model], cfg: TableConfig = TableConfig(), cache: Path | None = None, log=None) -> dict[str, Method]:
+    """Every column of the table: CV, CA, the learned baselines, then each SFM-NN model by its name."""
+    methods: dict[str, Method] = {
+        "CV": lambda o, dt, scene: constant_velocity(o, dt),
+        "CA": lambda o, dt, scene: constant_acceleration(o, dt, velocity_estimate="central"),
+    }
+    methods |= learned_methods(data_dir, cfg, cache, log)
+    methods |= {name: sfmnn_method(model) for name, model in models.items()}
+    return methods

@@ -1,0 +1,216 @@
+"""Pedestrian histories made into network input for the Predictor (numpy, float64).
+
+`prepare` validates positions and time stamps, sorts each pedestrian's valid samples, shifts them to
+its own last position, resamples them onto the model's 0.1 s grid (the window: the last 10 samples;
+the grid: the longer history the goal filter runs over) and gives each pedestrian its status. The
+rules, in the order they are checked, and what each status predicts: sfmnn.predict.predictor's docstring
+(the one place they are written down). Bad input raises InputError with one line naming what was wrong.
+"""
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from sfmnn.errors import InputError
+from sfmnn.learn.features import WINDOW
+
+STATUS = ("ok", "padded", "still", "short", "empty", "stale")
+OK, PADDED, STILL_, SHORT, EMPTY, STALE = range(len(STATUS))
+
+
+@dataclass(frozen=True)
+class PreparedHistories:
+    """Histories prepared for the network, per pedestrian (N rows)."""
+
+    origin: np.ndarray  # (N, 2) float64 m, last valid position (0 for empty)
+    window: np.ndarray  # (N, 10, 2) float32 m, relative to origin
+    grid: np.ndarray | None  # (G, N, 2) float32 m relative to origin, NaN before the first sample
+    lag: np.ndarray  # (N,) float64 s, t0 - own last sample time
+    status: np.ndarray  # (N,) int8 codes into STATUS
+    t0: float
+
+
+def _fail(message: str):
+    raise InputError(message)
+
+
+
+def _sample_times(n: int, t: int, dt, times, model_dt: float) -> tuple[np.ndarray, bool]:
+    """Time stamps (T,) shared or (N, T) per pedestrian, float64 s, and whether they are shared."""
+    if dt is not None and times is not None:
+        _fail("give either dt or times, not both")
+    if times is None:
+        dt = model_dt if dt is None else dt
+        try:
+            dt = float(dt)
+        except (TypeError, ValueError):
+            _fail(f"dt must be a number of seconds, got {dt!r}")
+        if not (math.isfinite(dt) and dt > 0):
+            _fail(f"dt must be a finite number > 0 s, got {dt}")
+        return np.arange(t, dtype=np.float64) * dt, True
+    try:
+        ts = np.asarray(times, dtype=np.float64)
+    except (TypeError, ValueError):
+        _fail("times must be numbers (seconds)")
+    if ts.shape not in ((t,), (n, t)):
+        _fail(f"times must have shape ({t},) or ({n}, {t}) to match positions, got {ts.shape}")
+    if np.isinf(ts).any():
+        where = np.argwhere(np.isinf(ts))[0].tolist()
+        _fail(f"times must be finite (NaN marks a missing sample), found inf at index {where}")
+    return ts, ts.ndim == 1
+
+
+def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float, still_speed: float) -> PreparedHistories:
+    """Validate and resample (the rules: sfmnn.predict.predictor's docstring)."""
+    try:
+        pos = np.asarray(positions, dtype=np.float64)
+    except (TypeError, ValueError):
+        _fail("positions must be numbers: an (N, T, 2) array in m")
+    if pos.ndim != 3 or pos.shape[2] != 2:
+        hint = " (one pedestrian: positions[None])" if pos.ndim == 2 else ""
+        _fail(f"positions must have shape (N, T, 2) in m, got {pos.shape}{hint}")
+    n, t = pos.shape[:2]
+    finite = bool(np.isfinite(pos).all())
+    if not finite and np.isinf(pos).any():
+        i, j, _ = np.argwhere(np.isinf(pos))[0]
+        _fail(f"positions must be finite (NaN marks a missing sample), found inf at pedestrian {i}, sample {j}")
+    ts, shared = _sample_times(n, t, dt, times, model_dt)
+    g = max(WINDOW, grid_len)
+    if finite and shared and n and t and (t < 2 or (np.diff(ts) > 0).all()) and np.isfinite(ts).all():
+        return _prepare_regular(pos, ts, model_dt, g, grid_len > 0, max_gap, still_speed)
+    valid = ~np.isnan(pos).any(axis=-1) & ~np.isnan(ts)
+    # sort by time, invalid samples last; of equal time stamps keep the one given last
+    tt = np.broadcast_to(ts, (n, t))
+    order = np.argsort(np.where(valid, tt, np.inf), axis=1, kind="stable")
+    tt, pos, valid = (np.take_along_axis(a, order if a.ndim == 2 else order[..., None], axis=1)
+                      for a in (tt, pos, valid))
+    dup = valid[:, :-1] & valid[:, 1:] & (tt[:, 1:] == tt[:, :-1])
+    valid[:, :-1] &= ~dup
+    order = np.argsort(np.where(valid, tt, np.inf), axis=1, kind="stable")
+    tt, pos, valid = (np.take_along_axis(a, order if a.ndim == 2 else order[..., None], axis=1)
+                      for a in (tt, pos, valid))
+    count = valid.sum(axis=1)
+    rows = np.arange(n)
+    last = np.maximum(count - 1, 0)
+    t_last = np.where(count > 0, tt[rows, last] if t else 0.0, -np.inf)
+    origin = np.where(count[:, None] > 0, pos[rows, last] if t else 0.0, 0.0)
+    t0 = float(t_last.max()) if n and (count > 0).any() else 0.0
+    lag = np.where(count > 0, t0 - t_last, 0.0)
+    window, grid = _resample(tt, pos, count, t_last, origin, model_dt, g)
+    grid = grid.transpose(1, 0, 2)
+    t_first = np.where(count > 0, tt[:, 0] if t else 0.0, 0.0)
+    padded = t_last - t_first < (WINDOW - 1) * model_dt - 1e-9
+    return _finish(origin, window, grid if grid_len > 0 else None, lag, padded, count, t0, model_dt,
+                   max_gap, still_speed)
+
+
+def _finish(origin, window, grid, lag, padded, count, t0, model_dt, max_gap, still_speed) -> PreparedHistories:
+    """Each pedestrian's rule (sfmnn.predict.predictor's docstring), and the arrays for the network."""
+    n = origin.shape[0]
+    speed = np.hypot(*(window[:, 0] - window[:, -1]).T) / ((WINDOW - 1) * model_dt)
+    status = np.full(n, OK, np.int8)
+    status[padded] = PADDED
+    status[speed < still_speed] = STILL_
+    status[lag > max_gap] = STALE
+    status[count == 1] = SHORT
+    status[count == 0] = EMPTY
+    hold = status >= STILL_
+    if hold.any():
+        window = np.where(hold[:, None, None], 0.0, window)
+        if grid is not None:
+            grid = np.where(hold[None, :, None], np.nan, grid)
+    return PreparedHistories(origin, window.astype(np.float32), None if grid is None else grid.astype(np.float32),
+                    lag, status, t0)
+
+
+_MATRICES: OrderedDict = OrderedDict()
+
+
+def _regular_matrices(ts: np.ndarray, model_dt: float, g: int):
+    """Interpolation matrices for one increasing time base ts (T,): window (10, T), completed
+    backwards at the average velocity, and grid (g, T), NaN rows before the first sample; plus
+    whether the window needed completing. Cached per (ts, dt, g)."""
+    key = (ts.tobytes(), model_dt, g)
+    if key in _MATRICES:
+        return _MATRICES[key]
+    t = len(ts)
+    q = ts[-1] + (np.arange(g) - (g - 1)) * model_dt
+    right = np.clip(np.searchsorted(ts, q, side="right"), 1, max(t - 1, 1))
+    left = right - 1 if t > 1 else np.zeros(g, int)
+    right = np.minimum(right, t - 1)
+    span = ts[right] - ts[left]
+    w = np.where(span > 0, (q - ts[left]) / np.where(span > 0, span, 1.0), 0.0)
+    M = np.zeros((g, t))
+    M[np.arange(g), left] += 1 - w
+    M[np.arange(g), right] += w
+    before = q < ts[0] - 1e-9
+    Mw = M[-WINDOW:].copy()
+    if before[-WINDOW:].any():  # straight line through the first and last sample
+        total = ts[-1] - ts[0]
+        f = (q[-WINDOW:] - ts[0]) / total if total > 0 else np.zeros(WINDOW)
+        rows = before[-WINDOW:]
+        Mw[rows] = 0.0
+        Mw[rows, 0] = 1 - f[rows]
+        Mw[rows, -1] += f[rows]
+    M[before] = np.nan
+    entry = (Mw, M, bool(before[-WINDOW:].any()))
+    _MATRICES[key] = entry
+    if len(_MATRICES) > 32:
+        _MATRICES.popitem(last=False)
+    return entry
+
+
+def _prepare_regular(pos, ts, model_dt, g, need_grid, max_gap, still_speed) -> PreparedHistories:
+    """prepare's common case: one increasing time base, no sample missing (a matrix product)."""
+    n, t = pos.shape[:2]
+    Mw, Mg, padded = _regular_matrices(ts, model_dt, g)
+    origin = pos[:, -1]
+    rel = (pos - origin[:, None]).transpose(1, 0, 2).reshape(t, 2 * n)  # one GEMM for all rows
+    window = (Mw @ rel).reshape(WINDOW, n, 2).transpose(1, 0, 2)
+    grid = (Mg @ rel).reshape(g, n, 2) if need_grid else None
+    count = np.full(n, t)
+    return _finish(origin, window, grid, np.zeros(n), np.full(n, padded and t > 1), count, float(ts[-1]),
+                   model_dt, max_gap, still_speed)
+
+
+def _resample(tt, pos, count, t_last, origin, model_dt: float, g: int):
+    """Linear interpolation of each row's valid samples (sorted, first count[i] columns) at
+    t_last - (g - 1 - j) model_dt, j = 0 .. g-1, relative to origin. Returns the window
+    (N, 10, 2), completed backwards at the average velocity where the history is shorter, and the
+    grid (N, g, 2) with NaN before the first sample."""
+    n, t = pos.shape[:2]
+    offsets = (np.arange(g) - (g - 1)) * model_dt  # (g,) s, <= 0
+    if n == 0 or t == 0:
+        return np.zeros((n, WINDOW, 2)), np.full((n, g, 2), np.nan)
+    rel_t = np.where(np.arange(t) < count[:, None], tt - t_last[:, None], np.inf)  # (N, T), <= 0 valid
+    rel_p = pos - origin[:, None]
+    span = float(np.nanmax(np.where(np.isfinite(rel_t), -rel_t, 0.0), initial=0.0))
+    big = 2.0 * (span + g * model_dt + 1.0)
+    band = np.arange(n)[:, None] * big
+    key = (np.where(np.isfinite(rel_t), rel_t, big / 2) + band).ravel()  # globally increasing
+    q = offsets[None] + band  # (N, g)
+    c = np.searchsorted(key, q.ravel(), side="right").reshape(n, g) - np.arange(n)[:, None] * t
+    c = np.minimum(c, count[:, None])  # samples with time <= query
+    left = np.clip(c - 1, 0, t - 1)
+    right = np.clip(np.minimum(c, count[:, None] - 1), 0, t - 1)
+    tl, tr = np.take_along_axis(rel_t, left, 1), np.take_along_axis(rel_t, right, 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        span_lr = tr - tl
+        w = np.where((right > left) & np.isfinite(span_lr) & (span_lr > 0), (offsets[None] - tl) / span_lr, 0.0)
+    pl = np.take_along_axis(rel_p, left[..., None], 1)
+    pr = np.take_along_axis(rel_p, right[..., None], 1)
+    grid = pl + w[..., None] * (pr - pl)
+    before = c < 1  # query earlier than the first sample
+    grid = np.where(before[..., None] | (count[:, None, None] == 0), np.nan, grid)
+    window = grid[:, -WINDOW:]
+    # complete a short window backwards at the average velocity over the observed span
+    first_t = np.where(count > 0, rel_t[:, 0], 0.0)
+    first_p = np.where(count[:, None] > 0, rel_p[:, 0], 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = np.where((count > 1)[:, None], -first_p / np.where(first_t < 0, -first_t, 1.0)[:, None], 0.0)
+    extra = first_p[:, None] + (offsets[-WINDOW:][None, :, None] - first_t[:, None, None]) * v[:, None]
+    window = np.where(np.isnan(window), extra, window)
+    window = np.nan_to_num(window, nan=0.0, posinf=0.0, neginf=0.0)
+    return window, grid

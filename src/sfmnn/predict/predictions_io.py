@@ -1,0 +1,271 @@
+"""Files for `sfmnn predict`: pedestrian histories in, predictions out.
+
+Reading (both give a `TrackHistories`, ready for `Predictor.predict(h.positions, times=h.times)`):
+
+- CSV (`read_csv`): comma-separated, a header line is required. Columns, by name (case-insensitive,
+  any order, other columns ignored): `id` (any text: the pedestrian), `x`, `y` (m), and the time,
+  either `t` (s) or `frame` (a whole number; `frame_seconds` s per frame, default 0.04 s, the
+  ETH/UCY convention of 10 frames = 0.4 s). Blank lines and lines starting with `#` are skipped.
+- ETH/UCY text (`read_eth_ucy`): `frame id x y` per line, tab- or space-separated, no header
+  (the Social-LSTM / Social-GAN benchmark files); t = frame x `frame_seconds` (default 0.04 s).
+
+Every pedestrian keeps its samples within `history` s (default 3.2 s) before its own last sample,
+and at most its `last` samples (default: no limit); with `until` (s), only samples at or before
+that time count (predict from that moment of a recording). Pedestrians are in order of first
+appearance in the file; shorter histories are padded with NaN at the start (a missing sample for
+the Predictor). A repeated (id, time) pair, a missing column, a wrong number of fields or a value
+that is not a finite number raises DataFileError naming the file and line.
+
+Writing (`write_csv`, `write_json`, or `write_prediction` by the file's extension):
+
+- CSV columns `id,k,t,x,y,status` (k = 1 .. H the step, t in s in the input's time base: t0 +
+  k step), with goals `id,k,t,x,y,goal,prob,status`: one row per pedestrian, goal and step, goal
+  the index of the candidate goal (0 .. K-1) and prob its probability.
+- JSON: {"t0", "times", "pedestrians": [{"id", "status", "positions": [[x, y], ..],
+  "goals": [{"goal", "prob", "positions"}, ..]}]} ("goals" only with goals).
+"""
+
+from __future__ import annotations
+
+import csv
+import io as _io
+import json
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+
+from sfmnn import files
+from sfmnn.errors import DataFileError, InputError, clip
+from sfmnn.predict.predictor import Prediction
+
+FRAME_SECONDS = 0.04  # s per frame id: ETH/UCY's 10 frame ids = 0.4 s
+HISTORY = 3.2  # s of each pedestrian's track kept by default
+
+
+@dataclass(frozen=True, eq=False)
+class TrackHistories:
+    """Pedestrian histories read from a file.
+
+    ids: (N,) str; positions: (N, T, 2) m, NaN-padded at the start; times: (N, T) s, NaN where
+    padded; source: the file read.
+    """
+
+    ids: np.ndarray
+    positions: np.ndarray
+    times: np.ndarray
+    source: str
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+
+def _text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8-sig")  # a byte-order mark (as Excel writes) is dropped
+    except FileNotFoundError:
+        raise DataFileError(path, "no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataFileError(path, f"cannot read ({type(exc).__name__}: {exc})") from None
+
+
+def _fields(path, line: int, text: str) -> list[str]:
+    """One CSV line's fields; each line is parsed alone, so a stray quote cannot swallow the next lines."""
+    if "\x00" in text:  # numpy strings would drop it from an id
+        raise DataFileError(path, "NUL character (not a text file?)", line)
+    try:
+        return next(csv.reader([text]))
+    except csv.Error as exc:
+        raise DataFileError(path, f"not a CSV line ({exc})", line) from None
+
+
+def _number(path, line: int, name: str, value: str) -> float:
+    try:
+        v = float(value)
+    except ValueError:
+        raise DataFileError(path, f"{name} {clip(value.strip())!r} is not a number", line) from None
+    if not np.isfinite(v):
+        raise DataFileError(path, f"{name} must be finite, got {clip(value.strip())!r}", line)
+    return v
+
+
+def read_csv(path: str | PathLike, *, frame_seconds: float = FRAME_SECONDS, history: float | None = HISTORY,
+             last: int | None = None, until: float | None = None) -> TrackHistories:
+    """Read histories from a CSV file with a header (see the module docstring)."""
+    path = Path(path)
+    _check_options(frame_seconds, history, last, until)
+    rows = [(n, line) for n, line in enumerate(_text(path).split("\n"), start=1)  # read_text ends lines with "\n"
+            if line.strip() and not line.lstrip().startswith("#")]
+    if not rows:
+        raise DataFileError(path, "empty file (a header line id,t,x,y or id,frame,x,y is required)")
+    head_line, head = rows[0]
+    header = [h.strip().lower() for h in _fields(path, head_line, head)]
+    missing = [c for c in ("id", "x", "y") if c not in header]
+    has_t, has_frame = "t" in header, "frame" in header
+    if missing or not (has_t or has_frame):
+        need = missing + ([] if has_t or has_frame else ["t or frame"])
+        raise DataFileError(path, f"header lacks column(s) {', '.join(need)} (found {clip(','.join(header))!r})", head_line)
+    if has_t and has_frame:
+        raise DataFileError(path, "header has both t and frame: keep one time column", head_line)
+    col = {name: header.index(name) for name in ("id", "x", "y", "t" if has_t else "frame")}
+    ids, t, x, y, lines = [], [], [], [], []
+    for n, text in rows[1:]:
+        fields = _fields(path, n, text)
+        if len(fields) != len(header):
+            raise DataFileError(path, f"expected {len(header)} fields as in the header, found {len(fields)}", n)
+        pid = fields[col["id"]].strip()
+        if not pid:
+            raise DataFileError(path, "empty id", n)
+        if has_t:
+            time = _number(path, n, "t", fields[col["t"]])
+        else:
+            frame = _number(path, n, "frame", fields[col["frame"]])
+            if frame != round(frame):
+                raise DataFileError(path, f"frame {clip(fields[col['frame']].strip())!r} is not a whole number", n)
+            time = frame * frame_seconds
+        ids.append(pid)
+        t.append(time)
+        x.append(_number(path, n, "x", fields[col["x"]]))
+        y.append(_number(path, n, "y", fields[col["y"]]))
+        lines.append(n)
+    if not ids:
+        raise DataFileError(path, "no data rows after the header")
+    return _group(path, np.asarray(ids), np.asarray(t), np.stack([x, y], -1), np.asarray(lines), history, last, until)
+
+
+def read_eth_ucy(path: str | PathLike, *, frame_seconds: float = FRAME_SECONDS, history: float | None = HISTORY,
+                 last: int | None = None, until: float | None = None) -> TrackHistories:
+    """Read histories from an ETH/UCY benchmark text file (`frame id x y`; see the module docstring)."""
+    from sfmnn.data.eth_ucy import read_benchmark
+
+    _check_options(frame_seconds, history, last, until)
+    rows = read_benchmark(path)  # DataFileError with the line for every malformed row
+    ids = np.array([str(int(p)) for p in rows.ped])
+    lines = np.arange(1, len(ids) + 1)  # read_benchmark has already rejected repeated pairs
+    return _group(rows.path, ids, rows.frame * frame_seconds, rows.position, lines, history, last, until)
+
+
+def read_histories(path: str | PathLike, **options) -> TrackHistories:
+    """read_csv for *.csv files, read_eth_ucy otherwise (*.txt and the benchmark's other names)."""
+    return (read_csv if Path(path).suffix.lower() == ".csv" else read_eth_ucy)(path, **options)
+
+
+def _check_options(frame_seconds, history, last, until) -> None:
+    if not (np.isfinite(frame_seconds) and frame_seconds > 0):
+        raise InputError(f"frame_seconds must be a finite number > 0 s, got {frame_seconds}")
+    if history is not None and not (np.isfinite(history) and history >= 0):
+        raise InputError(f"history must be a finite number >= 0 s, got {history}")
+    if last is not None and not (isinstance(last, (int, np.integer)) and last >= 1):
+        raise InputError(f"last must be a whole number >= 1 of samples, got {last!r}")
+    if until is not None and not np.isfinite(until):
+        raise InputError(f"until must be a finite time in s, got {until}")
+
+
+def _group(path, ids, t, xy, lines, history, last, until) -> TrackHistories:
+    """Per-pedestrian histories from flat rows (vectorised): order of first appearance."""
+    keep = np.ones(len(ids), bool) if until is None else t <= until + 1e-9
+    ids, t, xy, lines = ids[keep], t[keep], xy[keep], lines[keep]
+    if not len(ids):
+        return TrackHistories(np.zeros(0, str), np.zeros((0, 0, 2)), np.zeros((0, 0)), str(path))
+    uniq, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
+    rank = np.argsort(np.argsort(first))  # pedestrian index by first appearance
+    ped = rank[inverse]
+    order = np.lexsort((t, ped))
+    ped, t, xy, lines = ped[order], t[order], xy[order], lines[order]
+    same = (ped[1:] == ped[:-1]) & (t[1:] == t[:-1])
+    if same.any():
+        i = int(np.argmax(same))
+        a, b = sorted((int(lines[i]), int(lines[i + 1])))
+        who = uniq[np.argsort(first)][ped[i]]
+        raise DataFileError(path, f"pedestrian {clip(str(who))!r} has two samples at t = {t[i]:g} s (first on line {a})", b)
+    n = len(uniq)
+    end = np.searchsorted(ped, np.arange(n), side="right")  # one past each pedestrian's last row
+    t_last = t[end - 1]
+    keep = np.ones(len(ped), bool) if history is None else t >= t_last[ped] - history - 1e-9
+    from_end = end[ped] - 1 - np.arange(len(ped))  # 0 for the last row
+    if last is not None:
+        keep &= from_end < last
+    counts = np.bincount(ped[keep], minlength=n)
+    T = int(counts.max())
+    positions = np.full((n, T, 2), np.nan)
+    times = np.full((n, T), np.nan)
+    col = T - 1 - from_end[keep]  # right-aligned: the last sample in the last column
+    positions[ped[keep], col] = xy[keep]
+    times[ped[keep], col] = t[keep]
+    names = uniq[np.argsort(first)]
+    return TrackHistories(names.astype(str), positions, times, str(path))
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _check(pred: Prediction, ids) -> np.ndarray:
+    if not isinstance(pred, Prediction):
+        raise InputError(f"expected a sfmnn.predict.predictor.Prediction, got {type(pred).__name__}")
+    n = pred.positions.shape[0]
+    ids = np.arange(n).astype(str) if ids is None else np.asarray(ids).astype(str)
+    if ids.shape != (n,):
+        raise InputError(f"ids must have one entry per pedestrian ({n}), got shape {ids.shape}")
+    return ids
+
+
+def csv_text(pred: Prediction, ids=None) -> str:
+    """The CSV `write_csv` writes, as a string."""
+    ids = _check(pred, ids)
+    buf = _io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    t = pred.t0 + pred.times
+    H = len(t)
+    k = np.arange(1, H + 1)
+    if pred.goal_paths is None:
+        w.writerow(["id", "k", "t", "x", "y", "status"])
+        for i, pid in enumerate(ids):
+            for j in range(H):
+                x, y = pred.positions[i, j]
+                w.writerow([pid, k[j], f"{t[j]:.6g}", f"{x:.6f}", f"{y:.6f}", pred.status[i]])
+    else:
+        w.writerow(["id", "k", "t", "x", "y", "goal", "prob", "status"])
+        for i, pid in enumerate(ids):
+            for g in range(pred.goal_paths.shape[1]):
+                prob = f"{pred.goal_probs[i, g]:.6g}"
+                for j in range(H):
+                    p = pred.goal_paths[i, g, j]
+                    w.writerow([pid, k[j], f"{t[j]:.6g}", f"{p[0]:.6f}", f"{p[1]:.6f}", g, prob, pred.status[i]])
+    return buf.getvalue()
+
+
+def json_data(pred: Prediction, ids=None) -> dict:
+    """The dict `write_json` writes (JSON-ready: lists and floats)."""
+    ids = _check(pred, ids)
+    peds = []
+    for i, pid in enumerate(ids):
+        entry = {"id": str(pid), "status": str(pred.status[i]), "positions": np.round(pred.positions[i], 6).tolist()}
+        if pred.goal_paths is not None:
+            entry["goals"] = [{"goal": g, "prob": float(pred.goal_probs[i, g]),
+                               "positions": np.round(pred.goal_paths[i, g], 6).tolist()}
+                              for g in range(pred.goal_paths.shape[1])]
+        peds.append(entry)
+    return {"t0": float(pred.t0), "times": [float(v) for v in pred.times], "pedestrians": peds}
+
+
+def write_csv(path: str | PathLike, pred: Prediction, ids=None) -> Path:
+    """Write predictions as CSV (see the module docstring); ids: (N,) names (default 0 .. N-1)."""
+    return files.atomic_write(path, csv_text(pred, ids).encode())
+
+
+def write_json(path: str | PathLike, pred: Prediction, ids=None) -> Path:
+    """Write predictions as JSON (see the module docstring); ids: (N,) names (default 0 .. N-1)."""
+    return files.atomic_write(path, (json.dumps(json_data(pred, ids), allow_nan=False) + "\n").encode())
+
+
+def write_prediction(path: str | PathLike, pred: Prediction, ids=None) -> Path:
+    """write_json for *.json, write_csv for *.csv; anything else raises InputError."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".json", ".csv"):
+        raise InputError(f"cannot tell the output format of {path}: name it *.csv or *.json")
+    return (write_json if suffix == ".json" else write_csv)(path, pred, ids)
+
+
+__all__ = ["FRAME_SECONDS", "TrackHistories", "csv_text", "json_data", "read_csv", "read_eth_ucy", "read_histories",
+           "write_csv", "write_json", "write_prediction"]

@@ -1,0 +1,406 @@
+"""The prediction call for planners: numpy histories in, numpy trajectories out (issue 6).
+
+    pred = Predictor.from_pretrained("net1").predict(positions, dt=0.1)     # positions (N, T, 2) m
+    pred.positions                                                          # (N, H, 2) m, 0.1 .. 4.8 s
+
+Every pedestrian's history is made into the network's input the same way: its valid samples
+(finite x and y, finite time) sorted by time (of samples with equal time stamps the one given last
+counts), shifted to its own last position (so 1e6 m coordinates keep float32 precision: the network
+only ever sees metres around the pedestrian), and linearly resampled onto the model's 0.1 s grid
+ending at its last sample; the last 10 grid samples are the window. Then one rule answers
+(`Prediction.status`, checked in this order):
+
+    "empty"   no valid sample: nothing is known, positions are 0 (meaningless: mask them out)
+    "short"   one valid sample: stands still there
+    "stale"   last sample more than `max_gap` s before the reference time: stands still there
+    "still"   average speed over the window below `still_speed` m/s: stands still at its last
+              position (a standing pedestrian's detection noise would otherwise be read as a
+              walking direction)
+    "padded"  less than the window's 0.9 s observed: the window is completed backwards at the
+              average velocity of what was observed, then the network
+    "ok"      the network's open-loop rollout from the window (sfmnn.predict.dynamics)
+
+The reference time t0 is the latest valid sample over all pedestrians; a pedestrian last seen
+earlier (a dropped detection) is rolled out from its own last sample and read at the same absolute
+times t0 + step .. t0 + H step as everyone else. Results are finite for every input the checks let
+through; bad input raises InputError with one line naming what was wrong.
+
+Networks: Net1 predicts from motion alone (no goals, no walls). Net2 needs candidate goals: it rolls
+out once per goal with e_d along the shortest collision-free path through the walls (the navigator
+is built once per distinct walls array and cached), and the GPB1 filter of sfmnn.predict.goals, run over
+the resampled history (at most `goal_history` s), gives each goal's probability; `positions` is then
+the path to the most probable goal.
+
+The histories are prepared by sfmnn.predict.histories; the rollout (sfmnn.predict.dynamics_kernel) and the goal filter
+(sfmnn.predict.goals_kernel) are compiled calls in component form (every quantity a vector over
+pedestrians, which XLA's CPU backend fuses and vectorises far better than arrays with trailing
+axes of 2 or 4). They compile once per shape: the number of pedestrians is padded
+up to a power of two (at least 8), so a control loop whose crowd changes size compiles at most
+log2(N) times; the horizon (in 0.1 s steps), the number of goals and walls, and the length of the
+history (with goals) are the other keys. `Predictor.warmup` compiles a shape ahead of time.
+Measured: bench/predict.py, docs/benchmarks.md.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections import OrderedDict
+from dataclasses import dataclass
+from importlib import resources
+from os import PathLike
+
+import jax.numpy as jnp
+import numpy as np
+
+from sfmnn.errors import InputError
+from sfmnn.learn.features import WINDOW
+from sfmnn.learn.model import Model, load_model
+from sfmnn.predict.dynamics_kernel import rollout_paths
+from sfmnn.predict.goals import GoalConfig
+from sfmnn.predict.goals_kernel import filter_consts, gpb1
+from sfmnn.predict.histories import STATUS, STILL_, PreparedHistories, prepare
+from sfmnn.world.geometry import check_walls
+from sfmnn.world.navigation import Navigator, build_navigator, plan_goal
+
+MIN_BUCKET = 8  # smallest padded number of pedestrians
+MAX_HORIZON = 60.0  # s: longer horizons are refused (each distinct one compiles a new loop)
+NAV_CACHE = 8  # navigators kept: one per distinct walls array, one per set of nodes goals can use
+PRETRAINED = "pretrained"  # package folder of the shipped models: <name>.safetensors
+
+
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    """What `Predictor.predict` returns (numpy, float64 positions in the input's frame; the path
+    arrays are views in the compute layout: np.ascontiguousarray where a C buffer is needed).
+
+    positions:  (N, H, 2) m at times t0 + times; with goals, the path to the most probable goal
+    times:      (H,) s after t0: step, 2 step, .. H step
+    t0:         s, the reference time in the input's time base (latest valid sample of anyone)
+    status:     (N,) str, the rule that answered each pedestrian (module docstring): ok, padded,
+                still, short, empty, stale
+    goal_paths: (N, K, H, 2) m, one path per candidate goal (None without goals)
+    goal_probs: (N, K), each row sums to 1 (None without goals); uniform (1/K) for the pedestrians
+                that stand (still, short, empty, stale): they show no direction
+    """
+
+    positions: np.ndarray
+    times: np.ndarray
+    t0: float
+    status: np.ndarray
+    goal_paths: np.ndarray | None = None
+    goal_probs: np.ndarray | None = None
+
+
+def _bucket(n: int) -> int:
+    return max(MIN_BUCKET, 1 << max(0, n - 1).bit_length())
+
+
+def _fail(message: str):
+    raise InputError(message)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _check_walls(walls) -> np.ndarray | None:
+    w = check_walls(walls)
+    return w if len(w) else None
+
+
+def _check_goals(goals, n: int) -> np.ndarray | None:
+    if goals is None:
+        return None
+    try:
+        g = np.asarray(goals, dtype=np.float64)
+    except (TypeError, ValueError):
+        _fail("goals must be numbers: (K, 2) or (N, K, 2) points in m")
+    if g.ndim == 2 and g.shape[1] == 2 and g.shape[0] >= 1:
+        g = np.broadcast_to(g, (n, g.shape[0], 2))
+    elif not (g.ndim == 3 and g.shape[0] == n and g.shape[2] == 2 and g.shape[1] >= 1):
+        _fail(f"goals must have shape (K, 2) or ({n}, K, 2) with K >= 1, in m; got {g.shape}")
+    if not np.isfinite(g).all():
+        _fail("goals must be finite")
+    return g
+
+
+class Predictor:
+    """Predicts pedestrians' next seconds with a trained Net1 or Net2 (see the module docstring).
+
+    model: a sfmnn.learn.model.Model. still_speed: m/s below which a pedestrian counts as standing.
+    max_gap: s; a pedestrian last seen longer ago than this before the reference time stands still.
+    goal_history: s of resampled history the goal filter runs over (Net2 with goals; longer
+    histories are cut, which bounds the cost). goal_config: sfmnn.predict.goals.GoalConfig for the filter
+    (None: its defaults at the model's dt).
+    """
+
+    def __init__(self, model: Model, *, still_speed: float = 0.2, max_gap: float = 2.0,
+                 goal_history: float = 3.2, goal_config=None):
+        if not isinstance(model, Model):
+            _fail(f"Predictor needs a sfmnn.learn.model.Model, got {type(model).__name__}")
+        for name, value in (("still_speed", still_speed), ("max_gap", max_gap), ("goal_history", goal_history)):
+            if not (isinstance(value, numbers.Real) and math.isfinite(value) and value >= 0):
+                _fail(f"{name} must be a finite number >= 0, got {value!r}")
+        self.model = model
+        self.spec = model.spec
+        self.dt = float(model.context.get("dt", 0.1))
+        self.still_speed = float(still_speed)
+        self.max_gap = float(max_gap)
+        self.goal_steps = int(round(goal_history / self.dt)) + 1
+        self._params = {k: jnp.asarray(v, jnp.float32) for k, v in model.params.items()}
+        self._scale = jnp.float32(model.accel_scale)
+        self._dt = jnp.float32(self.dt)
+        self.goal_config = GoalConfig(dt=self.dt) if goal_config is None else goal_config
+        self._navs: OrderedDict = OrderedDict()
+        self._consts: dict = {}
+
+    # -- loading --------------------------------------------------------------------------------
+
+    @classmethod
+    def from_file(cls, path: str | PathLike, **options) -> Predictor:
+        """A predictor for the model file at path (DataFileError if it cannot be read)."""
+        return cls(load_model(path), **options)
+
+    @classmethod
+    def from_pretrained(cls, name: str, **options) -> Predictor:
+        """A predictor for a model shipped with sfmnn ("net1", "net2"; see `pretrained_names`)."""
+        names = pretrained_names()
+        if name not in names:
+            shipped = ", ".join(names) if names else "none (this installation ships no models)"
+            _fail(f"unknown pretrained model {name!r}; available: {shipped}")
+        with resources.as_file(resources.files("sfmnn") / PRETRAINED / f"{name}.safetensors") as path:
+            return cls.from_file(path, **options)
+
+    @property
+    def kind(self) -> str:
+        """"net1" or "net2"."""
+        return self.spec.kind
+
+    # -- prediction -----------------------------------------------------------------------------
+
+    def predict(self, positions, *, dt: float | None = None, times=None, walls=None, goals=None,
+                horizon: float = 4.8, step: float = 0.1) -> Prediction:
+        """Predict every pedestrian's positions over the horizon.
+
+        positions: (N, T, 2) m, oldest sample first, NaN for a missing sample.
+        dt: s between samples (default: the model's 0.1 s), or times: (T,) or (N, T) s time stamps
+        (NaN: missing; any order, duplicates allowed: the one given last counts).
+        walls: (W, 2, 2) m wall segments (Net2 only). goals: (K, 2) m candidate goals shared by all,
+        or (N, K, 2) per pedestrian (Net2 only; required for Net2).
+        horizon, step: s; predictions at t0 + step, .., t0 + H step, H = floor(horizon / step).
+        Returns a Prediction; see the module docstring for the rules that answer each pedestrian.
+        """
+        H, steps, every = self._times(horizon, step)
+        walls = _check_walls(walls)
+        if self.kind == "net1" and walls is not None:
+            _fail("net1 predicts from motion alone and has no wall input: pass walls=None or use a net2 model")
+        if self.kind == "net1" and goals is not None:
+            _fail("net1 predicts from motion alone and takes no goals: use a net2 model for per-goal predictions")
+        if self.kind == "net2" and goals is None:
+            _fail("a net2 model needs candidate goals (goals=(K, 2) points in m); for motion alone use net1")
+        grid_len = self.goal_steps if goals is not None else 0
+        hist = prepare(positions, dt, times, self.dt, grid_len, self.max_gap, self.still_speed)
+        n = hist.origin.shape[0]
+        g = _check_goals(goals, n)
+        times_out = np.round(step * np.arange(1, H + 1), 9)
+        if n == 0:
+            k = 0 if g is None else g.shape[1]
+            empty = np.zeros((0, H, 2))
+            return Prediction(empty, times_out, hist.t0, np.zeros(0, "<U6"),
+                              None if g is None else np.zeros((0, k, H, 2)), None if g is None else np.zeros((0, k)))
+        b = _bucket(n)
+        lag_steps = _lag_bucket(hist.lag, hist.status, self.dt)
+        scene, goal = (None, None) if g is None else self._frame(hist, g, walls, b)
+        launched = self._launch(hist, goal, scene, b, steps + lag_steps)
+        mu = None if g is None else self._goal_probabilities(hist, goal, b, scene)
+        out = np.asarray(launched)  # (S, 2, B * M)
+        m = 1 if g is None else g.shape[1]
+        out = out[:, :, : n * m]  # (S, 2, C): column c = pedestrian c // m, mode c % m
+        if every and not (hist.lag[hist.status < STILL_] > 1e-9).any():  # the common case
+            rel = out[every - 1 :: every][:H]
+        else:
+            rel = _read_out(out, np.repeat(hist.lag, m), self.dt, step, H)
+        origin = np.repeat(hist.origin.T, m, axis=1)  # (2, C) float64
+        flat = np.add(rel, origin[None])  # (H, 2, C) float64: one pass, long inner loops
+        hold = np.repeat(hist.status >= STILL_, m)
+        if hold.any():
+            flat[:, :, hold] = origin[None, :, hold]  # the empty ones' origin is 0
+        status = np.asarray(STATUS)[hist.status]
+        if g is None:
+            return Prediction(flat.transpose(2, 0, 1), times_out, hist.t0, status)
+        probs = np.array(mu, dtype=np.float64).T[:n]
+        uniform = (hist.status >= STILL_) | ~np.isfinite(probs).all(axis=1)
+        probs[uniform] = 1.0 / m
+        probs /= probs.sum(axis=1, keepdims=True)
+        best = np.take(flat, np.arange(n) * m + np.argmax(probs, axis=1), axis=2)  # (H, 2, N)
+        paths = flat.reshape(H, 2, n, m).transpose(2, 3, 0, 1)  # (N, M, H, 2), a view
+        return Prediction(best.transpose(2, 0, 1), times_out, hist.t0, status, paths, probs)
+
+    def warmup(self, n: int, *, goals: int = 0, walls=None, horizon: float = 4.8, step: float = 0.1,
+               history: int = 10, dt: float | None = None) -> None:
+        """Compile the bucket of n pedestrians (with `goals` candidate goals, the given walls, the
+        horizon and step, and `history` samples at dt) so that the first real call is fast."""
+        dt = self.dt if dt is None else dt
+        k = np.arange(history)[None, :, None] * dt
+        pos = np.concatenate([k * 1.0, k * 0.5], axis=-1).repeat(max(n, 1), 0)
+        gs = None if goals == 0 else np.stack([np.linspace(5, 6, goals), np.full(goals, 5.0)], -1)
+        self.predict(pos, dt=dt, walls=walls, goals=gs, horizon=horizon, step=step)
+
+    # -- internals ------------------------------------------------------------------------------
+
+    def _times(self, horizon, step) -> tuple[int, int, int]:
+        for name, value in (("horizon", horizon), ("step", step)):
+            if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
+                _fail(f"{name} must be a finite number > 0 s, got {value!r}")
+        if horizon > MAX_HORIZON:
+            _fail(f"horizon must be at most {MAX_HORIZON} s, got {horizon}")
+        H = int(math.floor(horizon / step + 1e-6))
+        if H < 1:
+            _fail(f"step {step} s is longer than the horizon {horizon} s")
+        steps = int(math.ceil(H * step / self.dt - 1e-6))
+        ratio = step / self.dt
+        every = int(round(ratio)) if abs(ratio - round(ratio)) < 1e-6 else 0  # 0: interpolate
+        return H, steps, every
+
+    def _scene(self, walls: np.ndarray | None):
+        """(origin o of the navigator's frame (2,) float64, Navigator) for walls, cached."""
+        if walls is None:
+            key = b""
+        else:
+            key = walls.tobytes() + str(walls.shape).encode()
+        if key in self._navs:
+            self._navs.move_to_end(key)
+            return self._navs[key]
+        if walls is None:
+            entry = (np.zeros(2), build_navigator(np.zeros((0, 2, 2))))
+        else:
+            o = (walls.reshape(-1, 2).min(0) + walls.reshape(-1, 2).max(0)) / 2
+            entry = (o, build_navigator(walls - o))
+        self._navs[key] = entry
+        if len(self._navs) > NAV_CACHE:
+            self._navs.popitem(last=False)
+        return entry
+
+    def _frame(self, hist: PreparedHistories, g: np.ndarray, walls: np.ndarray | None, b: int):
+        """(scene, goals (B, K, 2) float32 m) for goals g (N, K, 2) m in the input's frame: in open
+        space scene is None and the goals are in each pedestrian's own frame; with walls scene is
+        `_plan`'s answer and the goals are in the navigator's frame."""
+        if walls is not None:
+            scene = self._plan(walls, g, b)
+            return scene, scene[2].goal
+        goal = np.zeros((b, g.shape[1], 2), np.float32)
+        goal[: g.shape[0]] = g - hist.origin[:, None]
+        return None, goal
+
+    def _launch(self, hist: PreparedHistories, goal, scene, b: int, steps: int):
+        """Dispatch the rollout of the padded batch; returns the (not yet finished) jax array
+        (steps, 2, B * M) m relative to each pedestrian's last position. goal, scene: `_frame`'s
+        answer (None, None: Net1)."""
+        n = hist.origin.shape[0]
+        window = np.zeros((b, WINDOW, 2), np.float32)
+        window[:n] = hist.window
+        if goal is None:
+            return rollout_paths(self.spec, self._params, window, None, None, None, None, self._scale, self._dt, steps, 1)
+        k = goal.shape[1]
+        if scene is None:
+            return rollout_paths(self.spec, self._params, window, goal, None, None, None, self._scale, self._dt, steps, k)
+        o, nav, plan = scene
+        off = np.zeros((b, 2), np.float32)
+        off[:n] = hist.origin - o
+        return rollout_paths(self.spec, self._params, window, goal, off, nav, plan, self._scale, self._dt, steps, k)
+
+    def _filter_observations(self, hist: PreparedHistories, b: int, scene):
+        """What the GPB1 filter runs over: each pedestrian's resampled history (the grid, NaN = not
+        observed) as observations (G, 2, B) m in the goals' frame (padding rows: standing at 0), from
+        the first step anyone is observed; with the navigator and plan (plan None: open space) and
+        which samples are missing (G, N). scene: `_frame`'s answer."""
+        n = hist.origin.shape[0]
+        grid = hist.grid  # (G, N, 2) relative to origin
+        missing = np.isnan(grid[..., 0])  # (G, N)
+        lead = int(np.argmin(missing.all(axis=1))) if not missing.all() else grid.shape[0] - 1
+        grid, missing = grid[lead:], missing[lead:]  # steps where nobody is observed change nothing
+        obs = np.zeros((grid.shape[0], 2, b), np.float32)
+        if scene is None:  # each pedestrian's own frame, straight at the goals
+            (_, nav), plan = self._scene(None), None
+            obs[:, :, :n] = grid.transpose(0, 2, 1)
+        else:  # the navigator's frame
+            o, nav, plan = scene
+            obs[:, :, :n] = (grid + (hist.origin - o)[None]).transpose(0, 2, 1)
+        return obs, nav, plan, missing
+
+    def _goal_probabilities(self, hist: PreparedHistories, goal, b: int, scene):
+        """Goal probabilities (K, B) (a jax array, maybe still computing) after the GPB1 filter of
+        sfmnn.predict.goals, compiled as `gpb1`, has run over `_filter_observations` with Net2 as the
+        mode model. goal, scene: `_frame`'s answer (scene None: open space)."""
+        k = goal.shape[1]
+        cfg = self.goal_config
+        if cfg.stop_mode:
+            _fail("Predictor does not use the goal filter's stop mode: pass a GoalConfig with stop_mode=False")
+        obs, nav, plan, missing = self._filter_observations(hist, b, scene)
+        G = obs.shape[0]
+        consts = self._consts.get((cfg, k)) or self._consts.setdefault((cfg, k), filter_consts(cfg, k))
+        warm_linear = G > WINDOW and not missing[:WINDOW].any()
+        if G == WINDOW + 1:  # one step after the warm-up: XLA runs a one-step scan much slower than two
+            obs = np.concatenate([obs, np.full((1, 2, b), np.nan, np.float32)])  # NaN: not observed
+        open_space = scene is None
+        return gpb1(self.spec, cfg.window == "filtered", warm_linear, self._params, self._scale, obs,
+                    goal if open_space else None, None if open_space else nav, plan, consts)
+
+    def _plan(self, walls: np.ndarray, g: np.ndarray, b: int):
+        """(origin o (2,) float64, Navigator, GoalPlan (B, K)) for walls and goals g (N, K, 2) m in the
+        input's frame. The navigator keeps only the nodes from which some goal can be reached: the
+        others have no finite path cost to any of them, so dropping them changes no direction, and
+        queries over walls are as cheap as the scene's reachable part (cached per set of nodes)."""
+        o, nav = self._scene(walls)
+        n, k = g.shape[:2]
+        goal = np.zeros((b, k, 2), np.float32)
+        goal[:n] = g - o
+        plan = plan_goal(nav, jnp.asarray(goal))
+        if nav.nodes.shape[0] == 0:
+            return o, nav, plan
+        keep = np.isfinite(np.asarray(plan.via)[:n]).any(axis=(0, 1))
+        if keep.all():
+            return o, nav, plan
+        key = (walls.tobytes() + str(walls.shape).encode(), keep.tobytes())
+        if key not in self._navs:
+            i = np.flatnonzero(keep)
+            self._navs[key] = (o, Navigator(nav.walls, nav.nodes[i], nav.node_dist[i][:, i], nav.node_wall[i], nav.clearance))
+            if len(self._navs) > NAV_CACHE:
+                self._navs.popitem(last=False)
+        self._navs.move_to_end(key)
+        return *self._navs[key], plan._replace(via=plan.via[..., keep])
+
+
+def _lag_bucket(lag: np.ndarray, status: np.ndarray, dt: float) -> int:
+    """Extra rollout steps that cover the largest lag of a predicted pedestrian (power of two)."""
+    live = status < STILL_
+    if not live.any():
+        return 0
+    need = int(math.ceil(float(lag[live].max()) / dt - 1e-6))
+    return 0 if need <= 0 else 1 << (need - 1).bit_length()
+
+
+def _read_out(rel: np.ndarray, lag: np.ndarray, dt: float, step: float, H: int) -> np.ndarray:
+    """Positions (H, 2, C) at lag + step .. lag + H step, linearly from a rollout at dt (rel (S, 2, C),
+    the positions at dt .. S dt after each column's last sample; lag (C,) s)."""
+    s, _, c = rel.shape
+    full = np.concatenate([np.zeros((1, 2, c), rel.dtype), rel]).astype(np.float64)  # (S + 1, 2, C)
+    u = np.clip((lag[None] + step * np.arange(1, H + 1)[:, None]) / dt, 0.0, s)  # (H, C)
+    left = np.minimum(np.floor(u + 1e-9).astype(int), s - 1)
+    w = np.clip(u - left, 0.0, 1.0)[:, None]
+    cols = np.arange(c)[None, None]
+    a = full[left[:, None], np.arange(2)[None, :, None], cols]
+    b = full[left[:, None] + 1, np.arange(2)[None, :, None], cols]
+    return a + w * (b - a)
+
+
+def pretrained_names() -> list[str]:
+    """Names of the models shipped in sfmnn/pretrained (each <name>.safetensors)."""
+    try:
+        folder = resources.files("sfmnn") / PRETRAINED
+        return sorted(p.name[: -len(".safetensors")] for p in folder.iterdir() if p.name.endswith(".safetensors"))
+    except (FileNotFoundError, NotADirectoryError, OSError):
+        return []
+
+
+__all__ = ["Prediction", "Predictor", "STATUS", "pretrained_names"]

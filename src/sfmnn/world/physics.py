@@ -1,0 +1,67 @@
+"""Social Force Model forces and the semi-implicit Euler step: pure functions on arrays (jax.numpy).
+
+    m dv/dt = f_o + sum_w f_w,   dp/dt = v
+    f_o = m (v_d e_d - v) / tau
+    f_w = A exp((r - d_w)/B) n_w + k1 g(r - d_w) n_w - k2 g(r - d_w) (v . t_w) t_w,   g(x) = max(0, x)
+"""
+
+from dataclasses import dataclass
+
+import jax.numpy as jnp
+
+from sfmnn.world.geometry import wall_components
+
+MAX_EXPONENT = 60.0  # cap on (r - d_w)/B so that a pedestrian inside a wall cannot overflow exp
+
+
+@dataclass(frozen=True)
+class WallParams:
+    """Wall-force coefficients; a zero coefficient switches its term off exactly."""
+
+    A: float = 1000.0  # repulsion strength, N
+    B: float = 0.08  # repulsion range, m (> 0)
+    r: float = 0.3  # body radius, m
+    k1: float = 0.0  # body compression, kg/s^2 (Helbing 2000: 1.2e5); off for the paper's datasets
+    k2: float = 0.0  # sliding friction, kg/(m s) (Helbing 2000: 2.4e5); off for the paper's datasets
+
+    def __post_init__(self):
+        for name in ("A", "r", "k1", "k2"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"wall parameter {name} must be >= 0, got {getattr(self, name)}")
+        if not self.B > 0:
+            raise ValueError(f"wall parameter B must be > 0 m, got {self.B}")
+
+
+def attraction_force(v, e_d, v_d, tau, m):
+    """f_o = m (v_d e_d - v) / tau, N.
+
+    v, e_d: (..., 2) m/s and unit; v_d: (...) m/s; tau: (...) s; m: (...) kg. Returns (..., 2) N.
+    """
+    return (m / tau)[..., None] * (v_d[..., None] * e_d - v)
+
+
+def wall_force(p, v, walls, wall: WallParams):
+    """Sum over wall segments of f_w, N.
+
+    p, v: (..., 2) m and m/s; walls: (W, 2, 2) m. Returns (..., 2) N (zeros when W = 0).
+    """
+    d, nx, ny = wall_components(p, walls)
+    overlap = wall.r - d
+    normal = jnp.zeros_like(d)
+    if wall.A:
+        normal = normal + wall.A * jnp.exp(jnp.minimum(overlap / wall.B, MAX_EXPONENT))
+    contact = jnp.maximum(overlap, 0.0)
+    if wall.k1:
+        normal = normal + wall.k1 * contact
+    fx, fy = normal * nx, normal * ny
+    if wall.k2:  # t = (-n_y, n_x)
+        slide = wall.k2 * contact * (-v[..., 0:1] * ny + v[..., 1:2] * nx)
+        fx, fy = fx + slide * ny, fy - slide * nx
+    return jnp.stack([jnp.sum(fx, -1), jnp.sum(fy, -1)], axis=-1)
+
+
+def semi_implicit_step(p, v, a, dt):
+    """One semi-implicit Euler step, the integrator of the simulator and of every rollout: v' = v + a dt,
+    then p' = p + v' dt. p m, v m/s, a m/s^2 (any matching shapes), dt s. Returns (p', v')."""
+    v = v + a * dt
+    return p + v * dt, v
