@@ -42,8 +42,12 @@ def test_an_unknown_name_is_an_attribute_error():
 
 
 def test_the_version_has_one_source():
-    from importlib.metadata import version
+    """pyproject.toml takes the version from sfmnn.version, which the root re-exports."""
+    import tomllib
+    from pathlib import Path
 
     from sfmnn.version import __version__
 
-    assert sfmnn.__version__ == __version__ == version("sfmnn")
+    project = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
+    assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "sfmnn.version.__version__"}
+    assert sfmnn.__version__ is __version__

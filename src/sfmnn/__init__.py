@@ -1,9 +1,10 @@
 """sfmnn: pedestrian motion prediction with a neural network wired as the Social Force Model.
 
-The public names: the Predictor (for planners), the error types, and what a user needs to simulate,
-train, save and load a model. All but the errors are imported on first use, so `import sfmnn` stays
-light (no jax). Everything else lives on its floor (docs/architecture.md): sfmnn.world, sfmnn.data,
-sfmnn.learn, sfmnn.predict, sfmnn.experiments.
+The public names: the Predictor (for planners), the error types, what a user needs to simulate,
+train, save and load a model, and tracks_from_table (a tracker's log to the Predictor's arrays). All
+but the errors are imported on first use, so `import sfmnn` stays light (no jax). Everything else
+lives on its floor (docs/architecture.md): sfmnn.world, sfmnn.data, sfmnn.learn, sfmnn.predict,
+sfmnn.experiments.
 """
 
 from sfmnn.errors import DataFileError, InputError, SfmnnError
@@ -21,6 +22,7 @@ _LAZY = {
     "SimConfig": "sfmnn.data.simulate",
     "simulate": "sfmnn.data.simulate",
     "make_scene": "sfmnn.world.scenes",
+    "tracks_from_table": "sfmnn.predict.predictions_io",
 }
 
 __all__ = ["DataFileError", "InputError", "SfmnnError", "__version__", *_LAZY]
@@ -40,6 +42,8 @@ def __getattr__(name):
         from sfmnn.data import simulate as module
     elif name == "make_scene":
         from sfmnn.world import scenes as module
+    elif name == "tracks_from_table":
+        from sfmnn.predict import predictions_io as module
     else:
         raise AttributeError(f"module 'sfmnn' has no attribute {name!r}")
     return getattr(module, name)

@@ -3,6 +3,7 @@
 import argparse
 import json
 import os
+import re
 import signal
 import sys
 import threading
@@ -135,12 +136,39 @@ def _readout_text(info: dict) -> str:
     return "\n".join(lines)
 
 
+def _model_file(name: str) -> Path:
+    """A model argument as a file: an existing path or *.safetensors as given, else a shipped model's name."""
+    from sfmnn.predict.predictor import pretrained_path
+
+    path = Path(name)
+    return path if path.suffix == ".safetensors" or path.exists() else pretrained_path(name)
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
 def cmd_inspect(args) -> None:
     from sfmnn.learn.model import describe
 
-    info = describe(args.model)
+    info = describe(_model_file(args.model))
     flat = {k: info["readout"].get(k) for k in ("v_d", "tau", "inv_tau", "A", "B")} | info
     _emit(args, flat, _readout_text(info))
+
+
+def cmd_models(args) -> None:
+    from sfmnn.learn.model import load_model
+    from sfmnn.learn.recipes import RECIPES
+    from sfmnn.predict.predictor import pretrained_names, pretrained_path
+
+    models = []
+    for name in pretrained_names():
+        path = pretrained_path(name)
+        model = load_model(path)
+        recipe = RECIPES.get(model.context.get("recipe", name))
+        models.append({"name": name, "net": model.spec.kind, "about": recipe.about if recipe else "", "path": str(path)})
+    lines = [f"{m['name']}: {m['net']}, {m['about']}\n    {m['path']}" for m in models]
+    _emit(args, {"models": models}, "\n".join(lines) or "no shipped models in this installation")
 
 
 def cmd_plot_forces(args) -> None:
@@ -217,13 +245,20 @@ def _points(text: str | None, what: str):
 
 def cmd_predict(args) -> None:
     from sfmnn.files import check_writable
-    from sfmnn.predict.predictions_io import read_histories, write_prediction
+    from sfmnn.predict.predictions_io import json_data, read_histories, write_prediction
     from sfmnn.predict.predictor import Predictor
 
-    is_file = args.model.endswith(".safetensors") or Path(args.model).exists()
-    predictor = Predictor.from_file(args.model) if is_file else Predictor.from_pretrained(args.model)
-    check_writable(args.out)
-    histories = read_histories(args.input)
+    to_stdout = str(args.out) == "-"
+    if to_stdout and args.json:
+        raise InputError("--out - writes the predictions as JSON to stdout: leave out --json (the summary then goes to stderr)")
+    columns = _columns(args.columns)
+    if columns and args.input.suffix.lower() != ".csv":
+        raise InputError(f"--columns names CSV columns, but {args.input} is read as an ETH/UCY text file (name it *.csv)")
+    predictor = Predictor.from_file(_model_file(args.model))
+    if not to_stdout:
+        check_writable(args.out)
+    options = {"frame_seconds": args.frame_seconds, "history": args.history, "until": args.until}
+    histories = read_histories(args.input, **options, **({"columns": columns} if columns else {}))
     goals = _points(args.goals, "--goals")
     walls = None
     if args.walls:
@@ -233,11 +268,27 @@ def cmd_predict(args) -> None:
         walls = flat.reshape(-1, 2, 2)
     pred = predictor.predict(histories.positions, times=histories.times, walls=walls, goals=goals,
                              horizon=args.horizon, step=args.step)
-    write_prediction(args.out, pred, histories.ids)
     counts = {s: int((pred.status == s).sum()) for s in sorted(set(pred.status.tolist()))}
+    text = (f"{_plural(len(histories), 'pedestrian')}, {_plural(int(pred.positions.shape[1]), 'step')}"
+            f" ({', '.join(f'{k} {v}' for k, v in counts.items())})")
+    if to_stdout:
+        print(json.dumps(json_data(pred, histories.ids), allow_nan=False))
+        if not args.quiet:
+            print(f"predicted {text}", file=sys.stderr)
+        return
+    write_prediction(args.out, pred, histories.ids)
     _emit(args, {"path": str(args.out), "pedestrians": len(histories), "steps": int(pred.positions.shape[1]),
-                 "status": counts, "model": args.model},
-          f"wrote {args.out}: {len(histories)} pedestrians, {pred.positions.shape[1]} steps ({', '.join(f'{k} {v}' for k, v in counts.items())})")
+                 "status": counts, "model": args.model}, f"wrote {args.out}: {text}")
+
+
+def _columns(text: str | None) -> dict[str, str] | None:
+    """'id=track_id,t=timestamp' -> {"id": "track_id", "t": "timestamp"}."""
+    if not text:
+        return None
+    pairs = [item.split("=") for item in text.split(",") if item.strip()]
+    if not pairs or any(len(p) != 2 or not p[0].strip() or not p[1].strip() for p in pairs):
+        raise InputError(f"--columns must look like 'id=track_id,t=timestamp,x=px,y=py', got {text!r}")
+    return {ours.strip().lower(): theirs.strip() for ours, theirs in pairs}
 
 
 def cmd_reproduce(args) -> None:
@@ -313,7 +364,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue an interrupted run from its checkpoint")
 
     p = command("inspect", cmd_inspect, "what a model's weights mean in physical units (v_d, tau, A, B)")
-    p.add_argument("model", type=Path, help="model file")
+    p.add_argument("model", help="a model file, or a shipped model's name (sfmnn models)")
+
+    command("models", cmd_models, "the models shipped with sfmnn: name, network, what each is for, file")
 
     p = command("plot-forces", cmd_plot_forces, "SFM forces against the network's for one run (paper Fig. 5/6)")
     p.add_argument("--model", type=Path, required=True, help="model file")
@@ -344,7 +397,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("predict", cmd_predict, "predict where pedestrians walk next, from a CSV (t|frame,id,x,y) or an ETH/UCY text file")
     p.add_argument("--model", default="net1", help="a shipped model (net1, net2) or a model file (default net1)")
     p.add_argument("--input", type=Path, required=True, help="histories: *.csv with a header t or frame, id, x, y; else ETH/UCY text (frame id x y)")
-    p.add_argument("--out", type=Path, required=True, help="predictions: *.csv or *.json")
+    p.add_argument("--out", type=Path, required=True, help="predictions: *.csv or *.json, or - for JSON on stdout")
+    p.add_argument("--frame-seconds", type=float, default=0.04,
+                   help="s per frame number when the time column is `frame` (default 0.04, ETH/UCY's; 0.1 for 10 Hz)")
+    p.add_argument("--history", type=float, default=3.2, help="s of each track kept before its last sample (default 3.2)")
+    p.add_argument("--until", type=float, help="predict from this time (s) of the recording: later samples are ignored")
+    p.add_argument("--columns", help="the CSV's own column names, e.g. 'id=track_id,t=timestamp,x=px,y=py'")
     p.add_argument("--horizon", type=float, default=4.8, help="s ahead (default 4.8)")
     p.add_argument("--step", type=float, default=0.1, help="s between predicted positions (default 0.1)")
     p.add_argument("--goals", help="candidate goals 'x,y;x,y' m (net2: per-goal paths and probabilities)")
@@ -388,8 +446,25 @@ def _drop_stdout() -> None:
         pass
 
 
+POINT_FLAGS = ("--goals", "--walls")  # take 'x,y;x,y' lists, which may start with a minus sign
+
+
+def _join_point_lists(argv: list[str]) -> list[str]:
+    """'--goals -8,3;8,0' -> '--goals=-8,3;8,0': argparse would read a value starting with '-' as a flag."""
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in POINT_FLAGS and i + 1 < len(argv) and re.match(r"-[0-9.]", argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(_join_point_lists(argv))
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
     try:

@@ -5,7 +5,8 @@ Reading (both give a `TrackHistories`, ready for `Predictor.predict(h.positions,
 - CSV (`read_csv`): comma-separated, a header line is required. Columns, by name (case-insensitive,
   any order, other columns ignored): `id` (any text: the pedestrian), `x`, `y` (m), and the time,
   either `t` (s) or `frame` (a whole number; `frame_seconds` s per frame, default 0.04 s, the
-  ETH/UCY convention of 10 frames = 0.4 s). Blank lines and lines starting with `#` are skipped.
+  ETH/UCY convention of 10 frames = 0.4 s). `columns` maps these names to the file's own
+  (e.g. {"id": "track_id", "t": "timestamp"}). Blank lines and lines starting with `#` are skipped.
 - ETH/UCY text (`read_eth_ucy`): `frame id x y` per line, tab- or space-separated, no header
   (the Social-LSTM / Social-GAN benchmark files); t = frame x `frame_seconds` (default 0.04 s).
 
@@ -91,16 +92,23 @@ def _number(path, line: int, name: str, value: str) -> float:
 
 
 def read_csv(path: str | PathLike, *, frame_seconds: float = FRAME_SECONDS, history: float | None = HISTORY,
-             last: int | None = None, until: float | None = None) -> TrackHistories:
-    """Read histories from a CSV file with a header (see the module docstring)."""
+             last: int | None = None, until: float | None = None, columns: dict[str, str] | None = None) -> TrackHistories:
+    """Read histories from a CSV file with a header (see the module docstring). columns: our column
+    names (id, t, frame, x, y) -> the file's (compared case-insensitively)."""
     path = Path(path)
     _check_options(frame_seconds, history, last, until)
+    rename = _check_columns(columns)
     rows = [(n, line) for n, line in enumerate(_text(path).split("\n"), start=1)  # read_text ends lines with "\n"
             if line.strip() and not line.lstrip().startswith("#")]
     if not rows:
         raise DataFileError(path, "empty file (a header line id,t,x,y or id,frame,x,y is required)")
     head_line, head = rows[0]
     header = [h.strip().lower() for h in _fields(path, head_line, head)]
+    # the file's names -> ours; a column of ours that the mapping replaces is ignored
+    header = [rename.get(h, "" if h in rename.values() else h) for h in header]
+    absent = [f"{theirs} (for {ours})" for theirs, ours in rename.items() if ours not in header]
+    if absent:
+        raise DataFileError(path, f"header lacks the mapped column(s) {', '.join(absent)}", head_line)
     missing = [c for c in ("id", "x", "y") if c not in header]
     has_t, has_frame = "t" in header, "frame" in header
     if missing or not (has_t or has_frame):
@@ -151,6 +159,21 @@ def read_histories(path: str | PathLike, **options) -> TrackHistories:
     return (read_csv if Path(path).suffix.lower() == ".csv" else read_eth_ucy)(path, **options)
 
 
+COLUMNS = ("id", "t", "frame", "x", "y")  # the column names read_csv knows
+
+
+def _check_columns(columns: dict[str, str] | None) -> dict[str, str]:
+    """columns (ours -> the file's) checked and inverted: the file's name (lower case) -> ours."""
+    columns = columns or {}
+    unknown = sorted(set(columns) - set(COLUMNS))
+    if unknown:
+        raise InputError(f"columns: unknown name(s) {', '.join(unknown)}; the names are {', '.join(COLUMNS)}")
+    theirs = [str(v).strip().lower() for v in columns.values()]
+    if any(not v for v in theirs) or len(set(theirs)) != len(theirs):
+        raise InputError("columns: each name must map to a different, non-empty column of the file")
+    return dict(zip(theirs, columns))
+
+
 def _check_options(frame_seconds, history, last, until) -> None:
     if not (np.isfinite(frame_seconds) and frame_seconds > 0):
         raise InputError(f"frame_seconds must be a finite number > 0 s, got {frame_seconds}")
@@ -162,8 +185,40 @@ def _check_options(frame_seconds, history, last, until) -> None:
         raise InputError(f"until must be a finite time in s, got {until}")
 
 
-def _group(path, ids, t, xy, lines, history, last, until) -> TrackHistories:
-    """Per-pedestrian histories from flat rows (vectorised): order of first appearance."""
+def tracks_from_table(ids, t=None, x=None, y=None, *, history: float | None = None, last: int | None = None,
+                      until: float | None = None) -> TrackHistories:
+    """Histories from a long table, one row per sample (as a tracker logs them): ids (M,) (any values,
+    compared as text), t (M,) s, x, y (M,) m; or a pandas DataFrame with columns id, t, x, y as the only
+    argument (pandas is not needed otherwise). history, last, until as for read_csv (default: keep every
+    sample). Returns TrackHistories: ids (N,), positions (N, T, 2) m and times (N, T) s, ready for
+    Predictor.predict(h.positions, times=h.times). InputError names the bad row (counted from 1)."""
+    if t is None and x is None and y is None and hasattr(ids, "columns"):
+        missing = [c for c in ("id", "t", "x", "y") if c not in ids.columns]
+        if missing:
+            raise InputError(f"tracks_from_table: the table lacks column(s) {', '.join(missing)}")
+        ids, t, x, y = (np.asarray(ids[c]) for c in ("id", "t", "x", "y"))
+    _check_options(FRAME_SECONDS, history, last, until)
+    try:
+        names = np.asarray(ids).astype(str)
+        values = [np.asarray(a, dtype=np.float64) for a in (t, x, y)]
+    except (TypeError, ValueError):
+        raise InputError("tracks_from_table: t, x and y must be numbers") from None
+    if names.ndim != 1 or any(a.shape != names.shape for a in values):
+        raise InputError(f"tracks_from_table: ids, t, x and y must be 1-D and of one length, got shapes "
+                         f"{names.shape}, {', '.join(str(a.shape) for a in values)}")
+    bad = ~np.isfinite(np.stack(values)).all(axis=0)
+    if bad.any():
+        raise InputError(f"tracks_from_table: row {int(np.argmax(bad)) + 1} has a time or position that is not a finite number")
+    try:
+        return _group("table", names, values[0], np.stack(values[1:], -1), np.arange(1, len(names) + 1),
+                      history, last, until, row="row")
+    except DataFileError as exc:
+        raise InputError(f"tracks_from_table: {exc.problem} (row {exc.line})") from None
+
+
+def _group(path, ids, t, xy, lines, history, last, until, row: str = "line") -> TrackHistories:
+    """Per-pedestrian histories from flat rows (vectorised): order of first appearance. row: what a
+    line number counts in messages ("line" of a file, "row" of a table)."""
     keep = np.ones(len(ids), bool) if until is None else t <= until + 1e-9
     ids, t, xy, lines = ids[keep], t[keep], xy[keep], lines[keep]
     if not len(ids):
@@ -178,7 +233,7 @@ def _group(path, ids, t, xy, lines, history, last, until) -> TrackHistories:
         i = int(np.argmax(same))
         a, b = sorted((int(lines[i]), int(lines[i + 1])))
         who = uniq[np.argsort(first)][ped[i]]
-        raise DataFileError(path, f"pedestrian {clip(str(who))!r} has two samples at t = {t[i]:g} s (first on line {a})", b)
+        raise DataFileError(path, f"pedestrian {clip(str(who))!r} has two samples at t = {t[i]:g} s (first on {row} {a})", b)
     n = len(uniq)
     end = np.searchsorted(ped, np.arange(n), side="right")  # one past each pedestrian's last row
     t_last = t[end - 1]
@@ -267,5 +322,5 @@ def write_prediction(path: str | PathLike, pred: Prediction, ids=None) -> Path:
     return (write_json if suffix == ".json" else write_csv)(path, pred, ids)
 
 
-__all__ = ["FRAME_SECONDS", "TrackHistories", "csv_text", "json_data", "read_csv", "read_eth_ucy", "read_histories",
+__all__ = ["FRAME_SECONDS", "TrackHistories", "tracks_from_table", "csv_text", "json_data", "read_csv", "read_eth_ucy", "read_histories",
            "write_csv", "write_json", "write_prediction"]

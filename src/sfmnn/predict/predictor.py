@@ -49,6 +49,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from importlib import resources
 from os import PathLike
+from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
@@ -164,12 +165,7 @@ class Predictor:
     @classmethod
     def from_pretrained(cls, name: str, **options) -> Predictor:
         """A predictor for a model shipped with sfmnn ("net1", "net2"; see `pretrained_names`)."""
-        names = pretrained_names()
-        if name not in names:
-            shipped = ", ".join(names) if names else "none (this installation ships no models)"
-            _fail(f"unknown pretrained model {name!r}; available: {shipped}")
-        with resources.as_file(resources.files("sfmnn") / PRETRAINED / f"{name}.safetensors") as path:
-            return cls.from_file(path, **options)
+        return cls.from_file(pretrained_path(name), **options)
 
     @property
     def kind(self) -> str:
@@ -403,4 +399,13 @@ def pretrained_names() -> list[str]:
         return []
 
 
-__all__ = ["Prediction", "Predictor", "STATUS", "pretrained_names"]
+def pretrained_path(name: str) -> Path:
+    """The file of the shipped model `name` (InputError naming the shipped ones if there is none)."""
+    names = pretrained_names()
+    if name not in names:
+        shipped = ", ".join(names) if names else "none (this installation ships no models)"
+        _fail(f"unknown pretrained model {name!r}; available: {shipped}")
+    return Path(str(resources.files("sfmnn") / PRETRAINED / f"{name}.safetensors"))
+
+
+__all__ = ["Prediction", "Predictor", "STATUS", "pretrained_names", "pretrained_path"]
