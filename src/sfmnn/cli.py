@@ -258,7 +258,9 @@ def cmd_predict(args) -> None:
     if not to_stdout:
         check_writable(args.out)
     options = {"frame_seconds": args.frame_seconds, "history": args.history, "until": args.until}
-    histories = read_histories(args.input, **options, **({"columns": columns} if columns else {}))
+    if columns:  # read_csv's option only (checked above)
+        options["columns"] = columns
+    histories = read_histories(args.input, **options)
     goals = _points(args.goals, "--goals")
     walls = None
     if args.walls:

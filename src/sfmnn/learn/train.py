@@ -2,10 +2,10 @@
 
 Each epoch is one compiled call: the training samples, packed into one (N, F) array, are gathered in the
 epoch's order and a jax.lax.scan runs the Adam steps over the batches (for a network this small,
-dispatching each step from Python would cost more than the step; bench/train.py measures the whole). The order is a permutation drawn on the
-host by Generator([seed, epoch]) (epoch_order), so the result is bit for bit the same for a seed, and a
-run resumed from its checkpoint (written atomically after every epoch) ends where the uninterrupted run
-ends. A last partial batch is kept and weighted by its size (as Keras does).
+dispatching each step from Python would cost more than the step; bench/train.py measures the whole).
+The order is a permutation drawn on the host by Generator([seed, epoch]) (epoch_order), so the result
+is bit for bit the same for a seed, and a run resumed from its checkpoint (written atomically after
+every epoch) ends where the uninterrupted run ends. A last partial batch is kept and weighted by its size (as Keras does).
 
 Target. The default is "accel": the total force per unit mass, m/s^2. Mass is not observable from
 positions and every simulated run draws its own m (50-90 kg): with the paper's "force" (N), windows that
