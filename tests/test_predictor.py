@@ -16,6 +16,7 @@ from sfmnn.learn.train_config import History, TrainConfig
 from sfmnn.predict import dynamics_kernel, goals, goals_kernel, histories
 from sfmnn.predict.dynamics import rollout
 from sfmnn.predict.predictor import Prediction, Predictor
+from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights
 from sfmnn.world.navigation import build_navigator
 from sfmnn.world.scenes import make_scene
 
@@ -64,6 +65,17 @@ def walk(n=1, T=10, dt=DT, speed=SPEED, heading=0.0, start=(0.0, 0.0)):
     return np.repeat((np.asarray(start) + t[:, None] * v)[None], n, axis=0)
 
 
+def filtered(pos, dt=DT):
+    """The Predictor's state estimate for regular histories (n, T, 2): the position (n, 2) and the
+    window (n, 10, 2) on the straight line through it, from sfmnn.predict.state_estimate directly."""
+    n, t, _ = pos.shape
+    wp, wv, _ = kalman_weights(np.arange(t)[None].repeat(n, 0) * dt, np.ones((n, t), bool), TrackingNoise())
+    rel = pos - pos[:, -1:]
+    p = pos[:, -1] + np.einsum("nt,ntc->nc", wp, rel)
+    v = np.einsum("nt,ntc->nc", wv, rel)
+    return p, p[:, None] + ((np.arange(10) - 9) * DT)[None, :, None] * v[:, None]
+
+
 # ---------------------------------------------------------------------------------------------
 # oracles
 
@@ -88,8 +100,11 @@ def test_same_as_the_rollout_itself():
     rng = np.random.default_rng(0)
     pos = walk(5, heading=0.3) + rng.normal(0, 0.03, (5, 10, 2)) + rng.uniform(-5, 5, (5, 1, 2))
     pred = Predictor(m, still_speed=0.0).predict(pos)
-    ref = np.asarray(rollout(m.spec, m.params, pos.astype(np.float32)))
+    ref = np.asarray(rollout(m.spec, m.params, filtered(pos)[1].astype(np.float32)))
     np.testing.assert_allclose(pred.positions, ref, atol=1e-4)
+    # the network never saw the raw window: from it the answer differs by decimetres
+    raw = np.asarray(rollout(m.spec, m.params, pos.astype(np.float32)))
+    assert np.abs(pred.positions - raw).max() > 0.1
 
 
 def test_net2_with_walls_same_as_the_rollout_itself():
@@ -105,7 +120,8 @@ def test_net2_with_walls_same_as_the_rollout_itself():
     assert 0 < used < nav.nodes.shape[0]
     K = len(scene.goal_points)
     for i in range(2):
-        ref = np.asarray(rollout(m.spec, m.params, np.repeat(pos[i : i + 1], K, 0).astype(np.float32), nav=nav,
+        window = filtered(pos[i : i + 1])[1]
+        ref = np.asarray(rollout(m.spec, m.params, np.repeat(window, K, 0).astype(np.float32), nav=nav,
                                  goal=scene.goal_points))
         np.testing.assert_allclose(pred.goal_paths[i], ref, atol=1e-4)
 
@@ -181,20 +197,25 @@ def test_nan_gaps_are_interpolated(net1):
     gappy = pos.copy()
     gappy[0, [3, 4, 11, 15]] = np.nan
     gappy[0, 7, 1] = np.nan  # one coordinate missing: the sample is missing
-    np.testing.assert_allclose(net1.predict(gappy).positions, net1.predict(pos).positions, atol=1e-6)
+    # a straight walk: the filter finds the same state from fewer samples (but for its prior's pull)
+    np.testing.assert_allclose(net1.predict(gappy).positions, net1.predict(pos).positions, atol=1e-4)
 
 
 def test_too_short_and_empty_histories(net1):
     pos = walk(4, T=10)
     pos[0, :-1] = np.nan  # one sample: stands still there
     pos[1] = np.nan  # nothing known: zeros, flagged
-    pos[2, :-2] = np.nan  # two samples 0.1 s apart: window completed backwards at constant velocity
+    pos[2, :-2] = np.nan  # two samples 0.1 s apart: the window is the line through the filter's state
     pred = net1.predict(pos)
     assert list(pred.status) == ["short", "empty", "padded", "ok"]
     assert np.isfinite(pred.positions).all()
     np.testing.assert_allclose(pred.positions[0], np.repeat(pos[0, -1:], 48, 0))
     np.testing.assert_array_equal(pred.positions[1], 0.0)
-    np.testing.assert_allclose(pred.positions[2], pred.positions[3], atol=2e-4)
+    ref = np.asarray(rollout(net1.model.spec, net1.model.params, filtered(pos[2:3, -2:])[1].astype(np.float32)))
+    np.testing.assert_allclose(pred.positions[2], ref[0], atol=2e-4)
+    # from two samples the velocity prior (sd 1.5 m/s) pulls the start speed down by ~3 % (the hand
+    # network then relaxes it back toward its equilibrium speed); from ten samples by nothing visible
+    assert 0.98 < pred.positions[2, -1, 0] / pred.positions[3, -1, 0] < 0.999
 
 
 def test_history_of_zero_samples_and_zero_pedestrians(net1):
@@ -209,7 +230,9 @@ def test_standing_pedestrian_stays(net1):
     pos = np.array([3.0, 4.0]) + rng.normal(0, 0.01, (1, 10, 2))  # detection noise, no motion
     pred = net1.predict(pos)
     assert list(pred.status) == ["still"]
-    np.testing.assert_allclose(pred.positions[0], np.repeat(pos[0, -1:], 48, 0))
+    # it stands at the filter's estimate, nearer the true position than the last detection
+    np.testing.assert_allclose(pred.positions[0], np.repeat(filtered(pos)[0], 48, 0))
+    assert np.hypot(*(pred.positions[0, 0] - [3.0, 4.0])) < np.hypot(*(pos[0, -1] - [3.0, 4.0]))
 
 
 def test_far_from_the_origin_the_prediction_shifts_with_the_input(net1, net2):
@@ -257,7 +280,7 @@ def test_a_pedestrian_seen_earlier_is_read_at_everyone_s_times(net1):
     stale[1, -4:] = np.nan
     pred = Predictor(net1.model, max_gap=0.25).predict(stale)
     assert list(pred.status) == ["ok", "stale"]
-    np.testing.assert_allclose(pred.positions[1], np.repeat(stale[1, -5:-4], 48, 0))
+    np.testing.assert_allclose(pred.positions[1], np.repeat(filtered(stale[1:, :-4])[0], 48, 0), atol=1e-9)
 
 
 def test_output_step_and_horizon(net1):
@@ -458,10 +481,53 @@ def test_still_is_the_average_speed_over_the_window_s_0_9_s(still_speed):
 @pytest.mark.parametrize("max_gap", [2.0, 0.5])
 def test_stale_is_a_last_sample_more_than_max_gap_before_the_reference_time(max_gap):
     """Pedestrians last seen max_gap - 1/64 s and exactly max_gap s before t0 are predicted; one seen
-    max_gap + 1/64 s before is "stale" and stands at its last position (all times exact in binary)."""
+    max_gap + 1/64 s before is "stale" and stands at its estimated last position (all times exact in binary)."""
     lags = np.array([0.0, max_gap - 1 / 64, max_gap, max_gap + 1 / 64])
     times = 4.0 - lags[:, None] - 0.125 * np.arange(9, -1, -1)  # 10 samples 0.125 s apart, 1.125 s
     pos = walk(4, T=10, dt=0.125)
     pred = Predictor(hand_model("net1"), max_gap=max_gap).predict(pos, times=times)
     assert pred.t0 == 4.0 and list(pred.status) == ["ok", "ok", "ok", "stale"]
-    np.testing.assert_array_equal(pred.positions[3], np.repeat(pos[3, -1:], 48, 0))
+    np.testing.assert_allclose(pred.positions[3], np.repeat(filtered(pos[3:], dt=0.125)[0], 48, 0), atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# unknown goal
+
+
+def test_an_unknown_goal_is_said_and_the_order_of_the_goals_does_not_matter():
+    """Issue 13's finding 2: with a history shorter than the goal filter's warm-up the probabilities are
+    uniform, and `positions` used to follow goal 0 (here a U-turn back toward it). Now the status says
+    "goal_unknown", positions are the motion model's (Net1's), and permuting the goals permutes the
+    probabilities and paths and leaves positions alone."""
+    net2 = Predictor.from_pretrained("net2")
+    pos = walk(2, speed=1.5, heading=np.pi)  # walking -x, away from goal 0
+    pos[1] = walk(1, T=14, speed=1.5, heading=np.pi)[0, -10:]  # the same walker
+    goals = np.array([[8.0, 0.0], [-8.0, 3.0], [0.0, 8.0]])
+    pred = net2.predict(pos, goals=goals)
+    assert list(pred.status) == ["goal_unknown", "goal_unknown"]
+    np.testing.assert_allclose(pred.goal_probs, 1 / 3)
+    np.testing.assert_allclose(pred.positions, Predictor.from_pretrained("net1").predict(pos).positions, atol=1e-9)
+    assert pred.positions[0, -1, 0] < -5.0 < pred.goal_paths[0, 0, -1, 0]  # walks on; goal 0's path turns back
+    for perm in ([2, 0, 1], [1, 2, 0]):
+        other = net2.predict(pos, goals=goals[perm])
+        np.testing.assert_array_equal(other.positions, pred.positions)
+        np.testing.assert_allclose(other.goal_probs, pred.goal_probs[:, perm], atol=1e-7)
+        np.testing.assert_allclose(other.goal_paths, pred.goal_paths[:, perm], atol=1e-5)
+
+
+def test_a_known_goal_is_followed_whatever_its_place_in_the_list():
+    # 2 s of walking toward goal 1 (past the warm-up): the filter prefers it, positions follow it
+    net2 = Predictor.from_pretrained("net2")
+    goals = np.array([[8.0, 0.0], [-8.0, 0.0], [0.0, 8.0]])
+    pos = walk(1, T=21, speed=1.3, heading=np.pi)
+    for perm in ([0, 1, 2], [1, 2, 0], [2, 0, 1]):
+        pred = net2.predict(pos, goals=goals[perm])
+        assert list(pred.status) == ["ok"]
+        k = perm.index(1)
+        assert np.argmax(pred.goal_probs[0]) == k
+        np.testing.assert_array_equal(pred.positions[0], pred.goal_paths[0, k])
+
+
+def test_the_motion_model_must_be_a_net1_at_the_same_step():
+    with pytest.raises(InputError, match="motion_model must be a net1"):
+        Predictor(hand_model("net2"), motion_model=hand_model("net2"))

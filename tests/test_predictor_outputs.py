@@ -1,9 +1,12 @@
-"""The Predictor's answers are what version 0.1.0 gave, before the package was restructured.
+"""The Predictor's answers do not change by accident.
 
-tests/fixtures/predictor_outputs_0.1.0.npz holds the answers of 0.1.0 (shipped net1 and net2; Net2 in open
-space and with walls, three and two goals) on the fixed input below. On the machine that wrote it (a
-2-core AMD EPYC) 0.2.0 gives the same bits; the tolerance only admits another CPU's vector code
-(float32 rounding of ~10 m positions is ~1e-6 m)."""
+tests/fixtures/predictor_outputs_0.3.0.npz holds the answers of 0.3.0 (shipped net1 and net2; Net2 in open
+space and with walls, three and two goals) on the fixed input below; the tolerance only admits another
+CPU's vector code (float32 rounding of ~10 m positions is ~1e-6 m). 0.3.0 changed the paths on purpose
+(the state estimate, CHANGELOG.md); the goal probabilities and statuses are still those of 0.1.0
+(predictor_outputs_0.1.0.npz, the answers from before the package was restructured), because the goal
+filter runs over the samples themselves and the state estimate only moves the frame's origin.
+To write a new reference after an intended change: `python tests/test_predictor_outputs.py`."""
 
 from pathlib import Path
 
@@ -12,7 +15,8 @@ import pytest
 
 import sfmnn
 
-REFERENCE = Path(__file__).parent / "fixtures" / "predictor_outputs_0.1.0.npz"
+REFERENCE = Path(__file__).parent / "fixtures" / "predictor_outputs_0.3.0.npz"
+BEFORE = Path(__file__).parent / "fixtures" / "predictor_outputs_0.1.0.npz"
 
 
 def histories() -> np.ndarray:
@@ -52,11 +56,25 @@ def test_the_reference_covers_every_answer(now):
     assert set(np.load(REFERENCE)) == set(now)
 
 
-@pytest.mark.parametrize("name", sorted(np.load(REFERENCE)))
-def test_the_answer_is_what_0_1_0_gave(now, name):
+@pytest.mark.parametrize("name", sorted(np.load(REFERENCE)) if REFERENCE.exists() else [])  # missing: the test above fails
+def test_the_answer_is_what_0_3_0_gave(now, name):
     ref = np.load(REFERENCE)[name]
     assert now[name].shape == ref.shape
     if ref.dtype.kind in "US":
         np.testing.assert_array_equal(now[name].astype(str), ref.astype(str))
     else:
         np.testing.assert_allclose(now[name], ref, rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("name", [k for k in sorted(np.load(BEFORE)) if k.endswith(("_goal_probs", "status", "times"))])
+def test_goal_probabilities_and_statuses_are_still_what_0_1_0_gave(now, name):
+    ref = np.load(BEFORE)[name]
+    if ref.dtype.kind in "US":
+        np.testing.assert_array_equal(now[name].astype(str), ref.astype(str))
+    else:
+        np.testing.assert_allclose(now[name], ref, rtol=0, atol=5e-5)
+
+
+if __name__ == "__main__":
+    np.savez(REFERENCE, **answers())
+    print(f"wrote {REFERENCE}")

@@ -30,7 +30,8 @@ from sfmnn.learn.features import STILL, WINDOW, Features, array_samples, window_
 from sfmnn.learn.nets import NetSpec, apply, init
 from sfmnn.predict.dynamics import rollout
 from sfmnn.predict.goals import GoalConfig, make_estimator, net2_mode, sfm_mode
-from sfmnn.predict.predictor import STATUS, Predictor
+from sfmnn.predict.predictor import STATUSES, Predictor
+from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights
 from sfmnn.world.geometry import closest_points, distances_normals
 from sfmnn.world.navigation import build_navigator
 from sfmnn.world.physics import MAX_EXPONENT, WallParams, wall_force
@@ -552,8 +553,9 @@ def predictor_history(rng, n, t, dt, kinds, far_mix):
 
 
 def expected_rules(pos, ts, model_dt=0.1):
-    """Per pedestrian: number of distinct valid time stamps, its last valid position (of equal time stamps
-    the one given last), its time span and its lag behind the latest sample of anyone."""
+    """Per pedestrian: number of distinct valid time stamps, its estimated last position (the Kalman
+    filter over its distinct valid samples in time order; of equal time stamps the one given last),
+    its time span and its lag behind the latest sample of anyone."""
     n, t = pos.shape[:2]
     tt = np.broadcast_to(ts, (n, t))
     valid = np.isfinite(pos).all(-1) & np.isfinite(tt)
@@ -563,10 +565,14 @@ def expected_rules(pos, ts, model_dt=0.1):
     span = np.zeros(n)
     for i in range(n):
         if count[i]:
-            times = np.where(valid[i], tt[i], -np.inf)
-            j = np.flatnonzero(times == times.max())[-1]
-            last[i], t_last[i] = pos[i, j], tt[i, j]
-            span[i] = t_last[i] - tt[i][valid[i]].min()
+            keep = {}  # time -> the position given last at that time
+            for j in np.flatnonzero(valid[i]):
+                keep[tt[i, j]] = pos[i, j]
+            times = np.array(sorted(keep))
+            z = np.array([keep[k] for k in times])
+            wp, _, _ = kalman_weights(times[None], np.ones((1, len(times)), bool), TrackingNoise())
+            last[i], t_last[i] = z[-1] + wp[0] @ (z - z[-1]), times[-1]
+            span[i] = t_last[i] - times[0]
     t0 = t_last.max() if (count > 0).any() else 0.0
     return count, last, span, np.where(count > 0, t0 - t_last, 0.0)
 
@@ -577,7 +583,7 @@ def check_prediction(pred, pos, ts, predictor, goals_k=None):
     count, last, span, lag = expected_rules(pos, ts)
     H = len(pred.times)
     assert pred.positions.shape == (n, H, 2) and finite(pred.positions) and math.isfinite(pred.t0)
-    assert pred.status.shape == (n,) and set(pred.status) <= set(STATUS)
+    assert pred.status.shape == (n,) and set(pred.status) <= set(STATUSES)
     status = pred.status
     np.testing.assert_array_equal(status == "empty", count == 0)
     np.testing.assert_array_equal(status == "short", count == 1)
@@ -585,14 +591,19 @@ def check_prediction(pred, pos, ts, predictor, goals_k=None):
     assert (span[status == "padded"] < 0.9 - 1e-9).all() and (span[status == "ok"] >= 0.9 - 1e-6).all()
     np.testing.assert_array_equal(pred.positions[status == "empty"], 0.0)
     hold = np.isin(status, ["short", "stale", "still"])
-    np.testing.assert_array_equal(pred.positions[hold], np.broadcast_to(last[hold][:, None], (hold.sum(), H, 2)))
+    np.testing.assert_allclose(pred.positions[hold], np.broadcast_to(last[hold][:, None], (hold.sum(), H, 2)),
+                               rtol=1e-12, atol=1e-6)
     if goals_k is not None:
         assert pred.goal_paths.shape == (n, goals_k, H, 2) and pred.goal_probs.shape == (n, goals_k)
         assert finite(pred.goal_paths, pred.goal_probs)
         np.testing.assert_allclose(pred.goal_probs.sum(1), 1.0, rtol=1e-9)
         np.testing.assert_array_equal(pred.goal_probs[hold | (status == "empty")], 1.0 / goals_k)
         best = np.argmax(pred.goal_probs, axis=1)
-        np.testing.assert_array_equal(pred.positions, pred.goal_paths[np.arange(n), best])
+        unknown = status == "goal_unknown"
+        np.testing.assert_array_equal(unknown, ~hold & (status != "empty") & (np.ptp(pred.goal_probs, axis=1) < 1e-6))
+        np.testing.assert_array_equal(pred.positions[~unknown], pred.goal_paths[np.arange(n), best][~unknown])
+        mean = np.einsum("nk,nkhc->nhc", pred.goal_probs, pred.goal_paths)
+        np.testing.assert_allclose(pred.positions[unknown], mean[unknown], rtol=1e-12, atol=1e-9)
 
 
 PRED_KINDS = ["walk", "standing", "holes", "one_coordinate", "empty", "single", "stale", "jump"]

@@ -192,19 +192,21 @@ def cmd_evaluate(args) -> None:
     from sfmnn.experiments.table_methods import LEARNED, TableConfig, table_methods
     from sfmnn.learn.model import load_model
     from sfmnn.learn.recipes import build
+    from sfmnn.predict.predictor import Predictor
 
     data_dir = resolve_data_dir(args.data_dir)
     learned = () if args.learned == "none" else tuple(x for x in args.learned.split(",") if x)
     cfg = TableConfig(learned=tuple(LEARNED) if args.learned == "both" else learned, fit=FitConfig(epochs=args.baseline_epochs))
     say = None if args.quiet or args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    if args.model:
-        models = {f"SFM-NN {path.stem}": load_model(path, expect="net1") for path in args.model}
+    if args.model or args.paper_model:
+        models = {f"SFM-NN {path.stem}": Predictor(load_model(path, expect="net1")) for path in args.model or ()}
+        models |= {f"SFM-NN {path.stem} (paper input)": load_model(path, expect="net1") for path in args.paper_model or ()}
     else:
         models = {}
         for label, name in (("SFM-NN paper", "net1-paper"), ("SFM-NN default", "net1")):
             if say:
                 say(f"training {label} (recipe {name})")
-            models[label] = build(name)
+            models[label] = build(name) if name == "net1-paper" else Predictor(build(name))
     cache = args.cache or (args.out / "models" if args.out else None)
     methods = table_methods(data_dir, models, cfg, cache=cache, log=say)
     result = evaluate_eth_ucy(data_dir, methods, protocol=args.protocol, eth_true_time=args.eth_true_time)
@@ -381,8 +383,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data-dir", help="ETH/UCY folder (layout <scene>/<split>/*.txt; default: $SFMNN_DATA_DIR)")
     p.add_argument("--protocol", choices=["schoeller", "sgan"], default="schoeller",
                    help="schoeller: windows with >= 2 future steps, scored where present (default, the paper's); sgan: full 12-step futures")
-    p.add_argument("--model", type=Path, action="append", help="a net1 model file, one column each (repeatable); "
-                   "default: the recipes net1-paper and net1, trained now (about 20 s)")
+    p.add_argument("--model", type=Path, action="append", help="a net1 model file, one column each (repeatable), "
+                   "answered by the Predictor as for users; default: the recipes net1-paper and net1, trained now (about 20 s)")
+    p.add_argument("--paper-model", type=Path, action="append", help="a net1 model file rolled out from the paper's input "
+                   "(the last 0.9 s resampled, no state estimate), one column each (repeatable)")
     p.add_argument("--learned", default="both", help="FF/LSTM trainings: synthetic, loo, both (default) or none")
     p.add_argument("--eth-true-time", action="store_true", help="ETH at its true 0.667 s per step instead of the benchmark's 0.4 s")
     p.add_argument("--out", type=Path, help="write table_<protocol>.md and .csv here (trained baselines go to OUT/models)")

@@ -158,6 +158,7 @@ def _table_section(out: Path, models: dict, quick: bool, data_dir, summary: dict
     from sfmnn.experiments.benchmark import evaluate_eth_ucy, markdown_table, write_tables
     from sfmnn.experiments.learned_baselines import FitConfig
     from sfmnn.experiments.table_methods import TableConfig, table_methods
+    from sfmnn.predict.predictor import Predictor
 
     try:
         folder = resolve_data_dir(data_dir)
@@ -166,7 +167,7 @@ def _table_section(out: Path, models: dict, quick: bool, data_dir, summary: dict
         return [f"Not run: {exc}.", "", "Then: `sfmnn reproduce --out DIR --data-dir DATA` or "
                 "`sfmnn evaluate eth-ucy --data-dir DATA`.", ""]
     cfg = TableConfig(fit=FitConfig(epochs=3) if quick else FitConfig())
-    columns = {"SFM-NN paper": models["net1-paper"], "SFM-NN default": models["net1"]}
+    columns = {"SFM-NN paper": models["net1-paper"], "SFM-NN default": Predictor(models["net1"])}
     lines, summary["table"] = [], {}
     for protocol in ("schoeller", "sgan"):
         say(f"ETH/UCY table, protocol {protocol}")
@@ -176,7 +177,8 @@ def _table_section(out: Path, models: dict, quick: bool, data_dir, summary: dict
         write_tables(result, out)
         summary["table"][protocol] = result
         lines += [f"Protocol `{protocol}` ({time.perf_counter() - start:.0f} s). SFM-NN columns: "
-                  "`models/net1-paper.safetensors` and `models/net1.safetensors`. Command: "
-                  f"`sfmnn evaluate eth-ucy --data-dir DATA --protocol {protocol} --model models/net1-paper.safetensors "
+                  "`models/net1-paper.safetensors` rolled out from the paper's input (the last 0.9 s resampled), "
+                  "and `models/net1.safetensors` through the Predictor (its state estimate and input rules). Command: "
+                  f"`sfmnn evaluate eth-ucy --data-dir DATA --protocol {protocol} --paper-model models/net1-paper.safetensors "
                   f"--model models/net1.safetensors --baseline-epochs {cfg.fit.epochs} --out .`", "", markdown_table(result), ""]
     return lines

@@ -21,6 +21,7 @@ from sfmnn.experiments.learned_baselines import FFSpec, FitConfig, LSTMSpec, eth
 from sfmnn.learn.model import Model
 from sfmnn.learn.nets import DT
 from sfmnn.predict.dynamics import rollout
+from sfmnn.predict.predictor import Predictor
 from sfmnn.world.scenes import make_scene
 
 LEARNED = ("synthetic", "loo")  # FF/LSTM trainings: on the synthetic open data, and leave-one-out on ETH/UCY
@@ -53,6 +54,18 @@ def sfmnn_method(model: Model) -> Method:
         steps = int(np.ceil(len(horizon_times(dt)) * dt / DT - 1e-9))
         path = np.asarray(rollout(model.spec, model.params, windows, steps=steps, accel_scale=scale))
         return sample_path(path, DT, horizon_times(dt))
+
+    return predict
+
+
+def predictor_method(predictor: Predictor) -> Method:
+    """A Predictor as a benchmark method: the product's own path from observations to positions
+    (the state estimate from the whole observation, the input rules, the compiled rollout), read at
+    the benchmark's times."""
+
+    def predict(observed, dt, scene):
+        times = horizon_times(dt)
+        return predictor.predict(observed, dt=dt, horizon=float(times[-1]), step=dt).positions
 
     return predict
 
@@ -110,12 +123,15 @@ def learned_methods(data_dir, cfg: TableConfig, cache: Path | None = None, log=N
     return methods
 
 
-def table_methods(data_dir, models: dict[str, Model], cfg: TableConfig = TableConfig(), cache: Path | None = None, log=None) -> dict[str, Method]:
-    """Every column of the table: CV, CA, the learned baselines, then each SFM-NN model by its name."""
+def table_methods(data_dir, models: dict[str, Model | Predictor], cfg: TableConfig = TableConfig(), cache: Path | None = None,
+                  log=None) -> dict[str, Method]:
+    """Every column of the table: CV, CA, the learned baselines, then each SFM-NN column by its name: a
+    Model is rolled out from the paper's input (`sfmnn_method`), a Predictor answers as it does for
+    users (`predictor_method`)."""
     methods: dict[str, Method] = {
         "CV": lambda o, dt, scene: constant_velocity(o, dt),
         "CA": lambda o, dt, scene: constant_acceleration(o, dt, velocity_estimate="central"),
     }
     methods |= learned_methods(data_dir, cfg, cache, log)
-    methods |= {name: sfmnn_method(model) for name, model in models.items()}
+    methods |= {name: predictor_method(m) if isinstance(m, Predictor) else sfmnn_method(m) for name, m in models.items()}
     return methods

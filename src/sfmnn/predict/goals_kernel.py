@@ -30,6 +30,7 @@ from sfmnn.learn.features import WINDOW
 from sfmnn.learn.nets import NetSpec
 from sfmnn.predict.dynamics_kernel import COMPILER_OPTIONS, goal_direction, net_terms, safe_len, wall_push
 from sfmnn.predict.goals import default_transition
+from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights
 from sfmnn.world.navigation import desired_direction
 
 
@@ -160,8 +161,7 @@ def filter_consts(cfg, k: int) -> dict:
     dt = cfg.dt
     g = np.array([[dt * dt / 2], [dt]])
     q = g @ g.T  # per axis
-    window, position, velocity, cov = warmup_map(cfg.obs_noise**2, cfg.warmup_accel_noise**2 * q, cfg.obs_noise**2,
-                                                  cfg.initial_speed**2, dt, cfg.window == "filtered")
+    window, position, velocity, cov = warmup_map(cfg)
     f32 = partial(jnp.asarray, dtype=jnp.float32)
     return {"q": f32(cfg.accel_noise**2 * q), "q_warm": f32(cfg.warmup_accel_noise**2 * q),
             "r": f32(cfg.obs_noise**2), "p0": f32([cfg.obs_noise**2, cfg.initial_speed**2]),
@@ -170,24 +170,18 @@ def filter_consts(cfg, k: int) -> dict:
             "warm_cov": f32(cov)}
 
 
-def warmup_map(p0: float, q: np.ndarray, r: float, v0: float, dt: float, filtered: bool):
+def warmup_map(cfg):
     """The first 10 steps of the filter for a pedestrian observed at every one of them, as a linear
-    map of its 10 observations z (per axis): the Kalman gains of a linear filter do not depend on the
-    data. Returns window (10, 10) (the force model's window = window @ z: the filtered positions, or
-    the observations), position and velocity (10,) (the estimate after the 10th: p = position @ z)
-    and the covariance (pp, pv, vv) then, all float64; the same recursion as `gpb1`'s warm_step."""
-    p, v = np.eye(WINDOW)[0], np.zeros(WINDOW)
-    pp, pv, vv = p0, 0.0, v0
-    rows = [p]
-    for t in range(1, WINDOW):
-        a, b, c = pp + 2 * dt * pv + dt * dt * vv + q[0, 0], pv + dt * vv + q[0, 1], vv + q[1, 1]
-        kp, kv = a / (a + r), b / (a + r)
-        nu = np.eye(WINDOW)[t] - (p + v * dt)
-        p, v = p + v * dt + kp * nu, v + kv * nu
-        pp, pv, vv = a - kp * a, b - kp * b, c - kv * b
-        rows.append(p)
-    window = np.stack(rows) if filtered else np.eye(WINDOW)
-    return window, p, v, np.array([pp, pv, vv])
+    map of its 10 observations z (per axis): the warm-up is the constant-velocity Kalman filter of
+    sfmnn.predict.state_estimate with the warm-up's process noise. Returns window (10, 10) (the force
+    model's window = window @ z: the filtered positions, or the observations), position and velocity
+    (10,) (the estimate after the 10th: p = position @ z) and the covariance (pp, pv, vv) then, all
+    float64; the same recursion as `gpb1`'s warm_step."""
+    noise = TrackingNoise(position=cfg.obs_noise, accel=cfg.warmup_accel_noise, initial_speed=cfg.initial_speed)
+    times = np.arange(WINDOW, dtype=np.float64)[None] * cfg.dt
+    wp, wv, cov, rows = kalman_weights(times, np.ones((1, WINDOW), bool), noise, history=True)
+    window = rows[0] if cfg.window == "filtered" else np.eye(WINDOW)
+    return window, wp[0], wv[0], cov[0]
 
 
 @partial(jax.jit, static_argnames=("spec", "filtered", "warm_linear"), compiler_options=COMPILER_OPTIONS)

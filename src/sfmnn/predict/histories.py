@@ -1,8 +1,11 @@
 """Pedestrian histories made into network input for the Predictor (numpy, float64).
 
 `prepare` validates positions and time stamps, sorts each pedestrian's valid samples, shifts them to
-its own last position, resamples them onto the model's 0.1 s grid (the window: the last 10 samples;
-the grid: the longer history the goal filter runs over) and gives each pedestrian its status. The
+its own last sample, estimates its position and velocity there from the whole history with the
+Kalman filter of sfmnn.predict.state_estimate, and builds the network's window from that state (the
+last 10 points of the 0.1 s grid on the straight line through the estimate, so tracker noise does
+not reach the network's direction and speed). The goal filter's longer grid is the samples linearly
+resampled onto the same 0.1 s grid. Both are relative to the estimated position (the origin). Then each pedestrian gets its status. The
 rules, in the order they are checked, and what each status predicts: sfmnn.predict.predictor's docstring
 (the one place they are written down). Bad input raises InputError with one line naming what was wrong.
 """
@@ -15,6 +18,7 @@ import numpy as np
 
 from sfmnn.errors import InputError
 from sfmnn.learn.features import WINDOW
+from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights
 
 STATUS = ("ok", "padded", "still", "short", "empty", "stale")
 OK, PADDED, STILL_, SHORT, EMPTY, STALE = range(len(STATUS))
@@ -24,8 +28,9 @@ OK, PADDED, STILL_, SHORT, EMPTY, STALE = range(len(STATUS))
 class PreparedHistories:
     """Histories prepared for the network, per pedestrian (N rows)."""
 
-    origin: np.ndarray  # (N, 2) float64 m, last valid position (0 for empty)
+    origin: np.ndarray  # (N, 2) float64 m, estimated position at the last valid sample (0 for empty)
     window: np.ndarray  # (N, 10, 2) float32 m, relative to origin
+    state_cov: np.ndarray  # (N, 3) float64 (pp, pv, vv) per axis, m^2, m^2/s, m^2/s^2 (NaN for empty)
     grid: np.ndarray | None  # (G, N, 2) float32 m relative to origin, NaN before the first sample
     lag: np.ndarray  # (N,) float64 s, t0 - own last sample time
     status: np.ndarray  # (N,) int8 codes into STATUS
@@ -62,8 +67,9 @@ def _sample_times(n: int, t: int, dt, times, model_dt: float) -> tuple[np.ndarra
     return ts, ts.ndim == 1
 
 
-def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float, still_speed: float) -> PreparedHistories:
-    """Validate and resample (the rules: sfmnn.predict.predictor's docstring)."""
+def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float, still_speed: float,
+            noise: TrackingNoise = TrackingNoise()) -> PreparedHistories:
+    """Validate, estimate and resample (the rules: sfmnn.predict.predictor's docstring)."""
     try:
         pos = np.asarray(positions, dtype=np.float64)
     except (TypeError, ValueError):
@@ -79,7 +85,7 @@ def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float
     ts, shared = _sample_times(n, t, dt, times, model_dt)
     g = max(WINDOW, grid_len)
     if finite and shared and n and t and (t < 2 or (np.diff(ts) > 0).all()) and np.isfinite(ts).all():
-        return _prepare_regular(pos, ts, model_dt, g, grid_len > 0, max_gap, still_speed)
+        return _prepare_regular(pos, ts, model_dt, g, grid_len > 0, max_gap, still_speed, noise)
     valid = ~np.isnan(pos).any(axis=-1) & ~np.isnan(ts)
     # sort by time, invalid samples last; of equal time stamps keep the one given last
     tt = np.broadcast_to(ts, (n, t))
@@ -98,15 +104,24 @@ def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float
     origin = np.where(count[:, None] > 0, pos[rows, last] if t else 0.0, 0.0)
     t0 = float(t_last.max()) if n and (count > 0).any() else 0.0
     lag = np.where(count > 0, t0 - t_last, 0.0)
-    window, grid = _resample(tt, pos, count, t_last, origin, model_dt, g)
-    grid = grid.transpose(1, 0, 2)
+    grid = _resample(tt, pos, count, t_last, origin, model_dt, g).transpose(1, 0, 2)
+    rel = np.where(valid[..., None], pos - origin[:, None], 0.0)
+    wp, wv, cov = kalman_weights(np.where(valid, tt, 0.0), valid, noise)
+    shift = np.einsum("nt,ntc->nc", wp, rel)  # estimated position - last sample
+    velocity = np.einsum("nt,ntc->nc", wv, rel)
+    window = _offsets(model_dt)[None, :, None] * velocity[:, None]
     t_first = np.where(count > 0, tt[:, 0] if t else 0.0, 0.0)
     padded = t_last - t_first < (WINDOW - 1) * model_dt - 1e-9
-    return _finish(origin, window, grid if grid_len > 0 else None, lag, padded, count, t0, model_dt,
-                   max_gap, still_speed)
+    return _finish(origin + shift, window, grid - shift[None] if grid_len > 0 else None, cov, lag, padded, count,
+                   t0, model_dt, max_gap, still_speed)
 
 
-def _finish(origin, window, grid, lag, padded, count, t0, model_dt, max_gap, still_speed) -> PreparedHistories:
+def _offsets(model_dt: float) -> np.ndarray:
+    """The window's times relative to its last sample, (10,) s: -0.9 .. 0 at 0.1 s."""
+    return (np.arange(WINDOW) - (WINDOW - 1)) * model_dt
+
+
+def _finish(origin, window, grid, cov, lag, padded, count, t0, model_dt, max_gap, still_speed) -> PreparedHistories:
     """Each pedestrian's rule (sfmnn.predict.predictor's docstring), and the arrays for the network."""
     n = origin.shape[0]
     speed = np.hypot(*(window[:, 0] - window[:, -1]).T) / ((WINDOW - 1) * model_dt)
@@ -121,18 +136,19 @@ def _finish(origin, window, grid, lag, padded, count, t0, model_dt, max_gap, sti
         window = np.where(hold[:, None, None], 0.0, window)
         if grid is not None:
             grid = np.where(hold[None, :, None], np.nan, grid)
-    return PreparedHistories(origin, window.astype(np.float32), None if grid is None else grid.astype(np.float32),
-                    lag, status, t0)
+    return PreparedHistories(origin, window.astype(np.float32), cov,
+                             None if grid is None else grid.astype(np.float32), lag, status, t0)
 
 
 _MATRICES: OrderedDict = OrderedDict()
 
 
-def _regular_matrices(ts: np.ndarray, model_dt: float, g: int):
-    """Interpolation matrices for one increasing time base ts (T,): window (10, T), completed
-    backwards at the average velocity, and grid (g, T), NaN rows before the first sample; plus
-    whether the window needed completing. Cached per (ts, dt, g)."""
-    key = (ts.tobytes(), model_dt, g)
+def _regular_matrices(ts: np.ndarray, model_dt: float, g: int, noise: TrackingNoise):
+    """For one increasing time base ts (T,): the filter's position map wp (T,) (the estimate minus
+    the last sample = wp @ (z - z_last)), the window map (10, T) (the window relative to the estimate),
+    the grid's interpolation matrix (g, T) (NaN rows before the first sample), the state covariance
+    (3,), and whether less than the window's span was observed. Cached per (ts, dt, g, noise)."""
+    key = (ts.tobytes(), model_dt, g, noise)
     if key in _MATRICES:
         return _MATRICES[key]
     t = len(ts)
@@ -145,45 +161,38 @@ def _regular_matrices(ts: np.ndarray, model_dt: float, g: int):
     M = np.zeros((g, t))
     M[np.arange(g), left] += 1 - w
     M[np.arange(g), right] += w
-    before = q < ts[0] - 1e-9
-    Mw = M[-WINDOW:].copy()
-    if before[-WINDOW:].any():  # straight line through the first and last sample
-        total = ts[-1] - ts[0]
-        f = (q[-WINDOW:] - ts[0]) / total if total > 0 else np.zeros(WINDOW)
-        rows = before[-WINDOW:]
-        Mw[rows] = 0.0
-        Mw[rows, 0] = 1 - f[rows]
-        Mw[rows, -1] += f[rows]
-    M[before] = np.nan
-    entry = (Mw, M, bool(before[-WINDOW:].any()))
+    M[q < ts[0] - 1e-9] = np.nan
+    wp, wv, cov = kalman_weights(ts[None], np.ones((1, t), bool), noise)
+    Mw = _offsets(model_dt)[:, None] * wv
+    entry = (wp[0], Mw, M - wp, cov[0], bool(ts[-1] - ts[0] < (WINDOW - 1) * model_dt - 1e-9))
     _MATRICES[key] = entry
     if len(_MATRICES) > 32:
         _MATRICES.popitem(last=False)
     return entry
 
 
-def _prepare_regular(pos, ts, model_dt, g, need_grid, max_gap, still_speed) -> PreparedHistories:
+def _prepare_regular(pos, ts, model_dt, g, need_grid, max_gap, still_speed, noise) -> PreparedHistories:
     """prepare's common case: one increasing time base, no sample missing (a matrix product)."""
     n, t = pos.shape[:2]
-    Mw, Mg, padded = _regular_matrices(ts, model_dt, g)
-    origin = pos[:, -1]
-    rel = (pos - origin[:, None]).transpose(1, 0, 2).reshape(t, 2 * n)  # one GEMM for all rows
+    wp, Mw, Mg, cov, padded = _regular_matrices(ts, model_dt, g, noise)
+    last = pos[:, -1]
+    rel = (pos - last[:, None]).transpose(1, 0, 2).reshape(t, 2 * n)  # one GEMM for all rows
+    origin = last + (wp @ rel).reshape(n, 2)
     window = (Mw @ rel).reshape(WINDOW, n, 2).transpose(1, 0, 2)
     grid = (Mg @ rel).reshape(g, n, 2) if need_grid else None
     count = np.full(n, t)
-    return _finish(origin, window, grid, np.zeros(n), np.full(n, padded and t > 1), count, float(ts[-1]),
-                   model_dt, max_gap, still_speed)
+    return _finish(origin, window, grid, np.broadcast_to(cov, (n, 3)), np.zeros(n), np.full(n, padded and t > 1),
+                   count, float(ts[-1]), model_dt, max_gap, still_speed)
 
 
 def _resample(tt, pos, count, t_last, origin, model_dt: float, g: int):
     """Linear interpolation of each row's valid samples (sorted, first count[i] columns) at
-    t_last - (g - 1 - j) model_dt, j = 0 .. g-1, relative to origin. Returns the window
-    (N, 10, 2), completed backwards at the average velocity where the history is shorter, and the
-    grid (N, g, 2) with NaN before the first sample."""
+    t_last - (g - 1 - j) model_dt, j = 0 .. g-1, relative to origin: the grid (N, g, 2), NaN before
+    the first sample."""
     n, t = pos.shape[:2]
     offsets = (np.arange(g) - (g - 1)) * model_dt  # (g,) s, <= 0
     if n == 0 or t == 0:
-        return np.zeros((n, WINDOW, 2)), np.full((n, g, 2), np.nan)
+        return np.full((n, g, 2), np.nan)
     rel_t = np.where(np.arange(t) < count[:, None], tt - t_last[:, None], np.inf)  # (N, T), <= 0 valid
     rel_p = pos - origin[:, None]
     span = float(np.nanmax(np.where(np.isfinite(rel_t), -rel_t, 0.0), initial=0.0))
@@ -203,14 +212,4 @@ def _resample(tt, pos, count, t_last, origin, model_dt: float, g: int):
     pr = np.take_along_axis(rel_p, right[..., None], 1)
     grid = pl + w[..., None] * (pr - pl)
     before = c < 1  # query earlier than the first sample
-    grid = np.where(before[..., None] | (count[:, None, None] == 0), np.nan, grid)
-    window = grid[:, -WINDOW:]
-    # complete a short window backwards at the average velocity over the observed span
-    first_t = np.where(count > 0, rel_t[:, 0], 0.0)
-    first_p = np.where(count[:, None] > 0, rel_p[:, 0], 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        v = np.where((count > 1)[:, None], -first_p / np.where(first_t < 0, -first_t, 1.0)[:, None], 0.0)
-    extra = first_p[:, None] + (offsets[-WINDOW:][None, :, None] - first_t[:, None, None]) * v[:, None]
-    window = np.where(np.isnan(window), extra, window)
-    window = np.nan_to_num(window, nan=0.0, posinf=0.0, neginf=0.0)
-    return window, grid
+    return np.where(before[..., None] | (count[:, None, None] == 0), np.nan, grid)

@@ -5,20 +5,27 @@
 
 Every pedestrian's history is made into the network's input the same way: its valid samples
 (finite x and y, finite time) sorted by time (of samples with equal time stamps the one given last
-counts), shifted to its own last position (so 1e6 m coordinates keep float32 precision: the network
-only ever sees metres around the pedestrian), and linearly resampled onto the model's 0.1 s grid
-ending at its last sample; the last 10 grid samples are the window. Then one rule answers
-(`Prediction.status`, checked in this order):
+counts) and shifted to its own last sample (so 1e6 m coordinates keep float32 precision: the network
+only ever sees metres around the pedestrian). Its position and velocity at the last sample are
+estimated from the whole history by the constant-velocity Kalman filter of
+sfmnn.predict.state_estimate (tracker noise, `tracking_noise`, is averaged out instead of being read
+as a change of direction); the window is the last 10 points of the model's 0.1 s grid on the straight
+line through that state, and the estimated position is where the prediction starts. Then one rule
+answers (`Prediction.status`, checked in this order):
 
     "empty"   no valid sample: nothing is known, positions are 0 (meaningless: mask them out)
     "short"   one valid sample: stands still there
-    "stale"   last sample more than `max_gap` s before the reference time: stands still there
-    "still"   average speed over the window below `still_speed` m/s: stands still at its last
-              position (a standing pedestrian's detection noise would otherwise be read as a
-              walking direction)
-    "padded"  less than the window's 0.9 s observed: the window is completed backwards at the
-              average velocity of what was observed, then the network
+    "stale"   last sample more than `max_gap` s before the reference time: stands still at its
+              estimated position then
+    "still"   estimated speed below `still_speed` m/s: stands still at its estimated position (a
+              standing pedestrian's detection noise would otherwise be read as a walking direction)
+    "padded"  less than the window's 0.9 s observed: the network, from the state the filter has
+              after what was observed
     "ok"      the network's open-loop rollout from the window (sfmnn.predict.dynamics)
+    "goal_unknown"  (Net2 only) as "ok" or "padded", but the goal filter preferred no goal (its
+              probabilities are all equal: the history is shorter than the filter's 1 s warm-up):
+              `positions` is then the probability-weighted mean of the per-goal paths, which does
+              not depend on the order the goals were given in
 
 The reference time t0 is the latest valid sample over all pedestrians; a pedestrian last seen
 earlier (a dropped detection) is rolled out from its own last sample and read at the same absolute
@@ -29,7 +36,7 @@ Networks: Net1 predicts from motion alone (no goals, no walls). Net2 needs candi
 out once per goal with e_d along the shortest collision-free path through the walls (the navigator
 is built once per distinct walls array and cached), and the GPB1 filter of sfmnn.predict.goals, run over
 the resampled history (at most `goal_history` s), gives each goal's probability; `positions` is then
-the path to the most probable goal.
+the path to the most probable goal (status "goal_unknown" above when there is none).
 
 The histories are prepared by sfmnn.predict.histories; the rollout (sfmnn.predict.dynamics_kernel) and the goal filter
 (sfmnn.predict.goals_kernel) are compiled calls in component form (every quantity a vector over
@@ -61,10 +68,13 @@ from sfmnn.predict.dynamics_kernel import rollout_paths
 from sfmnn.predict.goals import GoalConfig
 from sfmnn.predict.goals_kernel import filter_consts, gpb1
 from sfmnn.predict.histories import STATUS, STILL_, PreparedHistories, prepare
+from sfmnn.predict.state_estimate import TrackingNoise
 from sfmnn.world.geometry import check_walls
 from sfmnn.world.navigation import Navigator, build_navigator, plan_goal
 
 MIN_BUCKET = 8  # smallest padded number of pedestrians
+GOAL_UNKNOWN = "goal_unknown"  # the status of a pedestrian whose goal probabilities are all equal
+UNINFORMATIVE = 1e-6  # goal probabilities closer together than this carry no information
 MAX_HORIZON = 60.0  # s: longer horizons are refused (each distinct one compiles a new loop)
 NAV_CACHE = 8  # navigators kept: one per distinct walls array, one per set of nodes goals can use
 PRETRAINED = "pretrained"  # package folder of the shipped models: <name>.safetensors
@@ -76,10 +86,11 @@ class Prediction:
     arrays are views in the compute layout: np.ascontiguousarray where a C buffer is needed).
 
     positions:  (N, H, 2) m at times t0 + times; with goals, the path to the most probable goal
+                (the probability-weighted mean of the paths for "goal_unknown")
     times:      (H,) s after t0: step, 2 step, .. H step
     t0:         s, the reference time in the input's time base (latest valid sample of anyone)
     status:     (N,) str, the rule that answered each pedestrian (module docstring): ok, padded,
-                still, short, empty, stale
+                still, short, empty, stale, goal_unknown
     goal_paths: (N, K, H, 2) m, one path per candidate goal (None without goals)
     goal_probs: (N, K), each row sums to 1 (None without goals); uniform (1/K) for the pedestrians
                 that stand (still, short, empty, stale): they show no direction
@@ -132,11 +143,15 @@ class Predictor:
     max_gap: s; a pedestrian last seen longer ago than this before the reference time stands still.
     goal_history: s of resampled history the goal filter runs over (Net2 with goals; longer
     histories are cut, which bounds the cost). goal_config: sfmnn.predict.goals.GoalConfig for the filter
-    (None: its defaults at the model's dt).
+    (None: its defaults at the model's dt). tracking_noise: sfmnn.predict.state_estimate.TrackingNoise,
+    the state estimate's noise levels (None: its defaults, 2 cm position noise). motion_model: the
+    Net1 Model a Net2 predictor answers with when no goal is preferred (status "goal_unknown"; None:
+    the shipped net1, loaded when first needed).
     """
 
     def __init__(self, model: Model, *, still_speed: float = 0.2, max_gap: float = 2.0,
-                 goal_history: float = 3.2, goal_config=None):
+                 goal_history: float = 3.2, goal_config=None, tracking_noise: TrackingNoise | None = None,
+                 motion_model: Model | None = None):
         if not isinstance(model, Model):
             _fail(f"Predictor needs a sfmnn.learn.model.Model, got {type(model).__name__}")
         for name, value in (("still_speed", still_speed), ("max_gap", max_gap), ("goal_history", goal_history)):
@@ -152,6 +167,15 @@ class Predictor:
         self._scale = jnp.float32(model.accel_scale)
         self._dt = jnp.float32(self.dt)
         self.goal_config = GoalConfig(dt=self.dt) if goal_config is None else goal_config
+        if tracking_noise is not None and not isinstance(tracking_noise, TrackingNoise):
+            _fail(f"tracking_noise must be a sfmnn.predict.state_estimate.TrackingNoise, got {type(tracking_noise).__name__}")
+        self.tracking_noise = TrackingNoise() if tracking_noise is None else tracking_noise
+        if motion_model is not None and not (isinstance(motion_model, Model) and motion_model.spec.kind == "net1"):
+            _fail("motion_model must be a net1 sfmnn.learn.model.Model (the prediction when no goal is preferred)")
+        if motion_model is not None and float(motion_model.context.get("dt", 0.1)) != self.dt:
+            _fail(f"motion_model must work at the model's {self.dt} s step, not {motion_model.context.get('dt')} s")
+        self.motion_model = motion_model
+        self._motion_predictor: Predictor | None = None
         self._navs: OrderedDict = OrderedDict()
         self._consts: dict = {}
 
@@ -166,6 +190,14 @@ class Predictor:
     def from_pretrained(cls, name: str, **options) -> Predictor:
         """A predictor for a model shipped with sfmnn ("net1", "net2"; see `pretrained_names`)."""
         return cls.from_file(pretrained_path(name), **options)
+
+    @property
+    def _motion(self) -> Predictor:
+        """The Net1 predictor of `motion_model` (the shipped net1 if none was given), built once."""
+        if self._motion_predictor is None:
+            model = self.motion_model or load_model(pretrained_path("net1"), expect="net1")
+            self._motion_predictor = Predictor(model, tracking_noise=self.tracking_noise)
+        return self._motion_predictor
 
     @property
     def kind(self) -> str:
@@ -195,7 +227,7 @@ class Predictor:
         if self.kind == "net2" and goals is None:
             _fail("a net2 model needs candidate goals (goals=(K, 2) points in m); for motion alone use net1")
         grid_len = self.goal_steps if goals is not None else 0
-        hist = prepare(positions, dt, times, self.dt, grid_len, self.max_gap, self.still_speed)
+        hist = prepare(positions, dt, times, self.dt, grid_len, self.max_gap, self.still_speed, self.tracking_noise)
         n = hist.origin.shape[0]
         g = _check_goals(goals, n)
         times_out = np.round(step * np.arange(1, H + 1), 9)
@@ -209,18 +241,8 @@ class Predictor:
         scene, goal = (None, None) if g is None else self._frame(hist, g, walls, b)
         launched = self._launch(hist, goal, scene, b, steps + lag_steps)
         mu = None if g is None else self._goal_probabilities(hist, goal, b, scene)
-        out = np.asarray(launched)  # (S, 2, B * M)
         m = 1 if g is None else g.shape[1]
-        out = out[:, :, : n * m]  # (S, 2, C): column c = pedestrian c // m, mode c % m
-        if every and not (hist.lag[hist.status < STILL_] > 1e-9).any():  # the common case
-            rel = out[every - 1 :: every][:H]
-        else:
-            rel = _read_out(out, np.repeat(hist.lag, m), self.dt, step, H)
-        origin = np.repeat(hist.origin.T, m, axis=1)  # (2, C) float64
-        flat = np.add(rel, origin[None])  # (H, 2, C) float64: one pass, long inner loops
-        hold = np.repeat(hist.status >= STILL_, m)
-        if hold.any():
-            flat[:, :, hold] = origin[None, :, hold]  # the empty ones' origin is 0
+        flat = self._positions(np.asarray(launched), hist, m, H, step, every)  # (H, 2, N * M)
         status = np.asarray(STATUS)[hist.status]
         if g is None:
             return Prediction(flat.transpose(2, 0, 1), times_out, hist.t0, status)
@@ -230,6 +252,14 @@ class Predictor:
         probs /= probs.sum(axis=1, keepdims=True)
         best = np.take(flat, np.arange(n) * m + np.argmax(probs, axis=1), axis=2)  # (H, 2, N)
         paths = flat.reshape(H, 2, n, m).transpose(2, 3, 0, 1)  # (N, M, H, 2), a view
+        unknown = (hist.status < STILL_) & (np.ptp(probs, axis=1) < UNINFORMATIVE)
+        if unknown.any():  # no goal preferred: the motion model's path, not the path of whichever goal came first
+            motion = self._motion
+            alone = rollout_paths(motion.spec, motion._params, self._padded_window(hist, b), None, None, None, None,
+                                  motion._scale, motion._dt, steps + lag_steps, 1)
+            best[:, :, unknown] = self._positions(np.asarray(alone), hist, 1, H, step, every)[:, :, unknown]
+            status = status.astype(f"<U{len(GOAL_UNKNOWN)}")
+            status[unknown] = GOAL_UNKNOWN
         return Prediction(best.transpose(2, 0, 1), times_out, hist.t0, status, paths, probs)
 
     def warmup(self, n: int, *, goals: int = 0, walls=None, horizon: float = 4.8, step: float = 0.1,
@@ -288,13 +318,35 @@ class Predictor:
         goal[: g.shape[0]] = g - hist.origin[:, None]
         return None, goal
 
+    def _positions(self, out: np.ndarray, hist: PreparedHistories, m: int, H: int, step: float, every: int) -> np.ndarray:
+        """Positions (H, 2, N * m) float64 in the input's frame from a rollout's answer out (S, 2, B * m)
+        (relative to each origin, at dt .. S dt after each pedestrian's last sample): read at the
+        prediction times, shifted to the origins, the standing ones held there."""
+        n = hist.origin.shape[0]
+        out = out[:, :, : n * m]  # (S, 2, C): column c = pedestrian c // m, mode c % m
+        if every and not (hist.lag[hist.status < STILL_] > 1e-9).any():  # the common case
+            rel = out[every - 1 :: every][:H]
+        else:
+            rel = _read_out(out, np.repeat(hist.lag, m), self.dt, step, H)
+        origin = np.repeat(hist.origin.T, m, axis=1)  # (2, C) float64
+        flat = np.add(rel, origin[None])  # (H, 2, C) float64: one pass, long inner loops
+        hold = np.repeat(hist.status >= STILL_, m)
+        if hold.any():
+            flat[:, :, hold] = origin[None, :, hold]  # the empty ones' origin is 0
+        return flat
+
+    @staticmethod
+    def _padded_window(hist: PreparedHistories, b: int) -> np.ndarray:
+        window = np.zeros((b, WINDOW, 2), np.float32)
+        window[: hist.origin.shape[0]] = hist.window
+        return window
+
     def _launch(self, hist: PreparedHistories, goal, scene, b: int, steps: int):
         """Dispatch the rollout of the padded batch; returns the (not yet finished) jax array
         (steps, 2, B * M) m relative to each pedestrian's last position. goal, scene: `_frame`'s
         answer (None, None: Net1)."""
         n = hist.origin.shape[0]
-        window = np.zeros((b, WINDOW, 2), np.float32)
-        window[:n] = hist.window
+        window = self._padded_window(hist, b)
         if goal is None:
             return rollout_paths(self.spec, self._params, window, None, None, None, None, self._scale, self._dt, steps, 1)
         k = goal.shape[1]
@@ -408,4 +460,6 @@ def pretrained_path(name: str) -> Path:
     return Path(str(resources.files("sfmnn") / PRETRAINED / f"{name}.safetensors"))
 
 
-__all__ = ["Prediction", "Predictor", "STATUS", "pretrained_names", "pretrained_path"]
+STATUSES = STATUS + (GOAL_UNKNOWN,)  # every status a Prediction can carry
+
+__all__ = ["GOAL_UNKNOWN", "Prediction", "Predictor", "STATUS", "STATUSES", "pretrained_names", "pretrained_path"]
