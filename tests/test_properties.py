@@ -602,8 +602,9 @@ def check_prediction(pred, pos, ts, predictor, goals_k=None):
         unknown = status == "goal_unknown"
         np.testing.assert_array_equal(unknown, ~hold & (status != "empty") & (np.ptp(pred.goal_probs, axis=1) < 1e-6))
         np.testing.assert_array_equal(pred.positions[~unknown], pred.goal_paths[np.arange(n), best][~unknown])
-        mean = np.einsum("nk,nkhc->nhc", pred.goal_probs, pred.goal_paths)
-        np.testing.assert_allclose(pred.positions[unknown], mean[unknown], rtol=1e-12, atol=1e-9)
+        if unknown.any():  # the motion model's (Net1's) answer for the same histories
+            alone = predictor._motion.predict(pos, times=np.broadcast_to(ts, pos.shape[:2]) + 0.0)
+            np.testing.assert_allclose(pred.positions[unknown], alone.positions[unknown], atol=1e-6)
 
 
 PRED_KINDS = ["walk", "standing", "holes", "one_coordinate", "empty", "single", "stale", "jump"]
