@@ -16,6 +16,10 @@ Methods, on the same inputs:
   Kalman filter's estimate.
 
     .venv/bin/python bench/noise.py [--draws 200] [--data ../shared/data/eth_ucy] [--model FILE] [--json PATH]
+        [--sweep-accel 0.2 0.25 0.3 0.4]
+
+--sweep-accel: instead, for each acceleration noise (m/s^2) of the filter, the 10 Hz / 2 cm sideways
+spread of the Predictor and its ETH/UCY averages (how TrackingNoise.accel was chosen).
 """
 
 import argparse
@@ -37,7 +41,7 @@ from sfmnn.learn.model import load_model  # noqa: E402
 from sfmnn.learn.nets import DT  # noqa: E402
 from sfmnn.predict.dynamics import rollout  # noqa: E402
 from sfmnn.predict.predictor import Predictor, pretrained_path  # noqa: E402
-from sfmnn.predict.state_estimate import kalman_weights  # noqa: E402
+from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights  # noqa: E402
 
 SPEED, HORIZON = 1.5, 4.8
 NOISE = (0.0, 0.01, 0.02, 0.05)  # m
@@ -97,14 +101,37 @@ def eth_ucy(data: Path, model, predictor: Predictor) -> dict:
     return {protocol: evaluate_eth_ucy(data, cols, protocol)["average"] for protocol in ("schoeller", "sgan")}
 
 
+def sweep(accels: list[float], draws: int, data: Path, model) -> list[dict]:
+    """The filter's acceleration noise against the two things it trades: tracker noise at 10 Hz, real walkers."""
+    rows = []
+    obs, _ = walker(draws, *RATES["10 Hz"], 0.02, seed=20)
+    for accel in accels:
+        predictor = Predictor(model, tracking_noise=TrackingNoise(accel=accel))
+        end = predictor.predict(obs, dt=0.1, horizon=HORIZON, step=DT).positions[:, -1]
+        row = {"accel": accel, "sideways_sd_10hz_2cm_m": float(np.std(end[:, 1]))}
+        if data.is_dir():
+            cols = {"SFM-NN": predictor_method(predictor)}
+            row |= {protocol: evaluate_eth_ucy(data, cols, protocol)["average"]["SFM-NN"] for protocol in ("schoeller", "sgan")}
+        rows.append(row)
+        eth = "".join(f", {p} {row[p]['ade']:.4f}/{row[p]['fde']:.4f}" for p in ("schoeller", "sgan") if p in row)
+        print(f"accel {accel} m/s^2: sideways sd {row['sideways_sd_10hz_2cm_m']:.3f} m{eth}")
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--draws", type=int, default=200)
     ap.add_argument("--data", type=Path, default=Path("../shared/data/eth_ucy"))
     ap.add_argument("--model", type=Path, default=None, help="a net1 model file (default: the shipped net1)")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--sweep-accel", type=float, nargs="+", default=None)
     args = ap.parse_args()
     model = load_model(args.model or pretrained_path("net1"), expect="net1")
+    if args.sweep_accel:
+        out = {"machine": machine(), "sweep": sweep(args.sweep_accel, args.draws, args.data, model)}
+        if args.json:
+            args.json.write_text(json.dumps(out, indent=2))
+        return
     predictor = Predictor(model)
     out = {"machine": machine(), "tracking_noise": asdict(predictor.tracking_noise),
            "straight_walker": spread(args.draws, model, predictor)}

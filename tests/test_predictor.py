@@ -531,3 +531,7 @@ def test_a_known_goal_is_followed_whatever_its_place_in_the_list():
 def test_the_motion_model_must_be_a_net1_at_the_same_step():
     with pytest.raises(InputError, match="motion_model must be a net1"):
         Predictor(hand_model("net2"), motion_model=hand_model("net2"))
+    m = hand_model("net1")
+    slow = Model(m.spec, m.params, m.config, m.history, m.metrics, m.context | {"dt": 0.2})
+    with pytest.raises(InputError, match="motion_model must work at the model's 0.1 s step, not 0.2 s"):
+        Predictor(hand_model("net2"), motion_model=slow)

@@ -7,7 +7,7 @@ import pytest
 from sfmnn.errors import InputError
 from sfmnn.predict import histories
 from sfmnn.predict.predictor import Predictor, pretrained_path
-from sfmnn.predict.state_estimate import TrackingNoise, covariance_at, kalman_weights
+from sfmnn.predict.state_estimate import TrackingNoise, kalman_filter, kalman_weights
 
 
 def textbook(times, z, noise: TrackingNoise):
@@ -38,11 +38,14 @@ def test_the_weights_are_the_textbook_filter_on_irregular_times_with_gaps():
     z = rng.normal(0, 1, (4, 15)).cumsum(axis=1)
     valid = rng.uniform(size=(4, 15)) > 0.25
     wp, wv, cov = kalman_weights(times, valid, noise)
+    fp, fv, fcov = kalman_filter(times, valid, np.where(valid, z, np.inf)[..., None], noise)  # on the samples
     for i in range(4):
         p, v, P = textbook(times[i], np.where(valid[i], z[i], np.nan), noise)
         assert wp[i] @ np.where(valid[i], z[i], 0) == pytest.approx(p, abs=1e-12)
         assert wv[i] @ np.where(valid[i], z[i], 0) == pytest.approx(v, abs=1e-12)
+        assert fp[i, 0] == pytest.approx(p, abs=1e-12) and fv[i, 0] == pytest.approx(v, abs=1e-12)
         np.testing.assert_allclose(cov[i], [P[0, 0], P[0, 1], P[1, 1]], rtol=1e-12)
+        np.testing.assert_array_equal(fcov[i], cov[i])
         assert np.all(wp[i][~valid[i]] == 0) and np.all(wv[i][~valid[i]] == 0)
 
 
@@ -58,7 +61,6 @@ def test_without_process_noise_and_prior_the_filter_is_the_least_squares_line():
     # and the covariance is the least-squares one, sigma^2 (A'A)^-1
     C = 0.05**2 * np.linalg.inv(A.T @ A)
     np.testing.assert_allclose(cov[0], [C[0, 0], C[0, 1], C[1, 1]], rtol=1e-5)
-    assert covariance_at(cov[0], 2.0) == pytest.approx(C[0, 0] + 4 * C[0, 1] + 4 * C[1, 1], rel=1e-5)
 
 
 def test_history_rows_end_at_the_final_estimate_and_empty_rows_have_none():
@@ -97,8 +99,8 @@ def test_the_regular_and_the_general_input_paths_estimate_the_same_state():
 
 def test_tracker_noise_no_longer_fans_the_prediction_out():
     """Issue 13's finding 1: a straight walker at 1.5 m/s, 10 samples at 10 Hz with 2 cm noise, 200
-    draws: the sideways spread of the 4.8 s end point was 1.35 m with the raw window; the filter's
-    is the least-squares line's (~0.1 m, target <= 0.2 m)."""
+    draws: the sideways spread of the 4.8 s end point was 1.35 m with the raw window; with the filter
+    0.14 m (bench/noise.py; target <= 0.2 m)."""
     rng = np.random.default_rng(3)
     t = (np.arange(10) - 9) * 0.1
     obs = np.stack([1.5 * t, 0 * t], -1)[None] + rng.normal(0, 0.02, (200, 10, 2))

@@ -85,7 +85,8 @@ def cmd_plot(args) -> None:
 def cmd_train(args) -> None:
     from sfmnn.files import check_writable
     from sfmnn.learn.model import save_model
-    from sfmnn.learn.train import TrainConfig, checkpoint_epoch, train
+    from sfmnn.learn.train import checkpoint_epoch, train
+    from sfmnn.learn.train_config import TrainConfig
 
     cfg = TrainConfig(net=args.net, wall_form=args.wall_form, epochs=args.epochs, batch=args.batch, lr=args.lr,
                       seed=args.seed, target=args.target, noise=args.noise)
@@ -201,12 +202,10 @@ def cmd_evaluate(args) -> None:
     if args.model or args.paper_model:
         models = {f"SFM-NN {path.stem}": Predictor(load_model(path, expect="net1")) for path in args.model or ()}
         models |= {f"SFM-NN {path.stem} (paper input)": load_model(path, expect="net1") for path in args.paper_model or ()}
-    else:
-        models = {}
-        for label, name in (("SFM-NN paper", "net1-paper"), ("SFM-NN default", "net1")):
-            if say:
-                say(f"training {label} (recipe {name})")
-            models[label] = build(name) if name == "net1-paper" else Predictor(build(name))
+    else:  # the paper's column from its input, ours through the Predictor
+        if say:
+            say("training SFM-NN paper (recipe net1-paper) and SFM-NN default (recipe net1)")
+        models = {"SFM-NN paper": build("net1-paper"), "SFM-NN default": Predictor(build("net1"))}
     cache = args.cache or (args.out / "models" if args.out else None)
     methods = table_methods(data_dir, models, cfg, cache=cache, log=say)
     result = evaluate_eth_ucy(data_dir, methods, protocol=args.protocol, eth_true_time=args.eth_true_time)
@@ -247,7 +246,7 @@ def _points(text: str | None, what: str):
 
 def cmd_predict(args) -> None:
     from sfmnn.files import check_writable
-    from sfmnn.predict.predictions_io import json_data, read_histories, write_prediction
+    from sfmnn.predict.predictions_io import json_text, read_histories, write_prediction
     from sfmnn.predict.predictor import Predictor
 
     to_stdout = str(args.out) == "-"
@@ -276,7 +275,7 @@ def cmd_predict(args) -> None:
     text = (f"{_plural(len(histories), 'pedestrian')}, {_plural(int(pred.positions.shape[1]), 'step')}"
             f" ({', '.join(f'{k} {v}' for k, v in counts.items())})")
     if to_stdout:
-        print(json.dumps(json_data(pred, histories.ids), allow_nan=False))
+        sys.stdout.write(json_text(pred, histories.ids))
         if not args.quiet:
             print(f"predicted {text}", file=sys.stderr)
         return

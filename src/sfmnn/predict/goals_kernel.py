@@ -30,7 +30,7 @@ from sfmnn.learn.features import WINDOW
 from sfmnn.learn.nets import NetSpec
 from sfmnn.predict.dynamics_kernel import COMPILER_OPTIONS, goal_direction, net_terms, safe_len, wall_push
 from sfmnn.predict.goals import default_transition
-from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights
+from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights, predict_covariance, process_noise, update_covariance
 from sfmnn.world.navigation import desired_direction
 
 
@@ -159,8 +159,8 @@ def filter_consts(cfg, k: int) -> dict:
     """The filter's constants for GoalConfig cfg and k goals (goals.py's, in this module's layout),
     and the warm-up as a linear map."""
     dt = cfg.dt
-    g = np.array([[dt * dt / 2], [dt]])
-    q = g @ g.T  # per axis
+    pp, pv, vv = process_noise(1.0, dt)
+    q = np.array([[pp, pv], [pv, vv]])  # per axis, for a unit acceleration sd
     window, position, velocity, cov = warmup_map(cfg)
     f32 = partial(jnp.asarray, dtype=jnp.float32)
     return {"q": f32(cfg.accel_noise**2 * q), "q_warm": f32(cfg.warmup_accel_noise**2 * q),
@@ -289,19 +289,17 @@ def gpb1(spec: NetSpec, filtered: bool, warm_linear: bool, params, accel_scale, 
     def warm_step(state, z):
         """One of the first 10 observations: nobody has a window yet, so every mode has a = 0 and
         the filter is goals.py's constant-velocity Kalman filter with the warm-up noise. P0, Q and R
-        are isotropic, so both axes share one covariance [[pp, pv], [pv, vv]] (3 entries, not 10)."""
+        are isotropic, so both axes share one covariance [[pp, pv], [pv, vv]] (3 entries, not 10),
+        stepped by sfmnn.predict.state_estimate's covariance formulas."""
         x, (pp, pv, vv), X, Y, D, count = state
         seen = jnp.isfinite(z[0]) & jnp.isfinite(z[1])
-        Pp_pp = pp + 2 * dt * pv + dt * dt * vv + c["q_warm"][0, 0]
-        Pp_pv = pv + dt * vv + c["q_warm"][0, 1]
-        Pp_vv = vv + c["q_warm"][1, 1]
-        Kp, Kv = Pp_pp / (Pp_pp + r), Pp_pv / (Pp_pp + r)
+        q = (c["q_warm"][0, 0], c["q_warm"][0, 1], c["q_warm"][1, 1])
+        (Kp, Kv), P_new = update_covariance(*predict_covariance(pp, pv, vv, dt, q), r)
         x_new = []
         for ax in range(2):
             nu = z[ax] - (x[ax] + x[ax + 2] * dt)
             x_new += [x[ax] + x[ax + 2] * dt + Kp * nu, x[ax + 2] + Kv * nu]
         x_new = [x_new[0], x_new[2], x_new[1], x_new[3]]
-        P_new = (Pp_pp - Kp * Pp_pp, Pp_pv - Kp * Pp_pv, Pp_vv - Kv * Pp_pv)
         first = count == 0
         zero = jnp.zeros_like(z[0])
         x_new = [jnp.where(first, a0, xn) for a0, xn in zip((z[0], z[1], zero, zero), x_new)]

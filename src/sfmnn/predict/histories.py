@@ -18,7 +18,7 @@ import numpy as np
 
 from sfmnn.errors import InputError
 from sfmnn.learn.features import WINDOW
-from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights
+from sfmnn.predict.state_estimate import TrackingNoise, kalman_filter, kalman_weights
 
 STATUS = ("ok", "padded", "still", "short", "empty", "stale")
 OK, PADDED, STILL_, SHORT, EMPTY, STALE = range(len(STATUS))
@@ -106,9 +106,7 @@ def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float
     lag = np.where(count > 0, t0 - t_last, 0.0)
     grid = _resample(tt, pos, count, t_last, origin, model_dt, g).transpose(1, 0, 2)
     rel = np.where(valid[..., None], pos - origin[:, None], 0.0)
-    wp, wv, cov = kalman_weights(np.where(valid, tt, 0.0), valid, noise)
-    shift = np.einsum("nt,ntc->nc", wp, rel)  # estimated position - last sample
-    velocity = np.einsum("nt,ntc->nc", wv, rel)
+    shift, velocity, cov = kalman_filter(np.where(valid, tt, 0.0), valid, rel, noise)  # shift: estimate - last sample
     window = _offsets(model_dt)[None, :, None] * velocity[:, None]
     t_first = np.where(count > 0, tt[:, 0] if t else 0.0, 0.0)
     padded = t_last - t_first < (WINDOW - 1) * model_dt - 1e-9

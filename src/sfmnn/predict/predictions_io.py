@@ -304,6 +304,11 @@ def json_data(pred: Prediction, ids=None) -> dict:
     return {"t0": float(pred.t0), "times": [float(v) for v in pred.times], "pedestrians": peds}
 
 
+def json_text(pred: Prediction, ids=None) -> str:
+    """The JSON `write_json` writes, as a string (one line; NaN is refused, never written)."""
+    return json.dumps(json_data(pred, ids), allow_nan=False) + "\n"
+
+
 def write_csv(path: str | PathLike, pred: Prediction, ids=None) -> Path:
     """Write predictions as CSV (see the module docstring); ids: (N,) names (default 0 .. N-1)."""
     return files.atomic_write(path, csv_text(pred, ids).encode())
@@ -311,7 +316,7 @@ def write_csv(path: str | PathLike, pred: Prediction, ids=None) -> Path:
 
 def write_json(path: str | PathLike, pred: Prediction, ids=None) -> Path:
     """Write predictions as JSON (see the module docstring); ids: (N,) names (default 0 .. N-1)."""
-    return files.atomic_write(path, (json.dumps(json_data(pred, ids), allow_nan=False) + "\n").encode())
+    return files.atomic_write(path, json_text(pred, ids).encode())
 
 
 def write_prediction(path: str | PathLike, pred: Prediction, ids=None) -> Path:
@@ -322,5 +327,5 @@ def write_prediction(path: str | PathLike, pred: Prediction, ids=None) -> Path:
     return (write_json if suffix == ".json" else write_csv)(path, pred, ids)
 
 
-__all__ = ["FRAME_SECONDS", "TrackHistories", "tracks_from_table", "csv_text", "json_data", "read_csv", "read_eth_ucy", "read_histories",
+__all__ = ["FRAME_SECONDS", "TrackHistories", "tracks_from_table", "csv_text", "json_data", "json_text", "read_csv", "read_eth_ucy", "read_histories",
            "write_csv", "write_json", "write_prediction"]

@@ -40,9 +40,15 @@ class TrackingNoise:
                 raise InputError(f"tracking noise: {name} must be {'>= 0' if name == 'accel' else '> 0'}, got {value!r}")
 
 
-def step_covariance(pp, pv, vv, dt, q):
-    """The prediction step of the covariance per axis over dt s: F P F' + Q, for q = (q_pp, q_pv, q_vv)."""
+def predict_covariance(pp, pv, vv, dt, q):
+    """The covariance per axis carried dt s ahead: F P F' + Q, for q = (q_pp, q_pv, q_vv) (numpy or jax)."""
     return pp + 2 * dt * pv + dt * dt * vv + q[0], pv + dt * vv + q[1], vv + q[2]
+
+
+def update_covariance(pp, pv, vv, r):
+    """A sample of variance r per axis seen: the gains (k_p, k_v) and the covariance after it (numpy or jax)."""
+    kp, kv = pp / (pp + r), pv / (pp + r)
+    return (kp, kv), (pp - kp * pp, pv - kp * pv, vv - kv * pv)
 
 
 def process_noise(accel: float, dt):
@@ -51,52 +57,51 @@ def process_noise(accel: float, dt):
     return a2 * dt**4 / 4, a2 * dt**3 / 2, a2 * dt * dt
 
 
-def kalman_weights(times: np.ndarray, valid: np.ndarray, noise: TrackingNoise, history: bool = False):
-    """The filter as linear maps of the samples, for N histories of T samples.
+def kalman_filter(times: np.ndarray, valid: np.ndarray, z: np.ndarray, noise: TrackingNoise, history: bool = False):
+    """The filter over N histories of T samples.
 
     times: (N, T) s, increasing along each row where valid; valid: (N, T) bool (an invalid sample is
-    skipped). Returns wp, wv (N, T) (estimate at each row's last valid sample: p = sum_k wp[:, k] z[:, k],
-    likewise v) and cov (N, 3) = (pp, pv, vv) in m^2, m^2/s, m^2/s^2, all float64; with history=True
-    also the filtered positions after every sample, (N, T, T) (row t: the map after sample t; before
-    the first valid sample, zeros). A row without valid samples gets zero weights and cov NaN.
+    skipped); z: (N, T, C) samples (C = 2 for positions in m; any C, the filter is linear in z;
+    broadcast against N). Returns p, v (N, C) (the estimate at each row's last valid sample) and
+    cov (N, 3) = (pp, pv, vv) in m^2, m^2/s, m^2/s^2, all float64; with history=True also the
+    filtered positions after every sample, (N, T, C) (zeros before the first valid sample). A row
+    without valid samples gets p = v = 0 and cov NaN.
     """
     times = np.asarray(times, dtype=np.float64)
     valid = np.asarray(valid, dtype=bool)
     n, t = times.shape
+    z = np.broadcast_to(np.asarray(z, dtype=np.float64), (n, t, np.shape(z)[-1]))
     r = noise.position**2
-    eye = np.eye(t)
-    wp, wv = np.zeros((n, t)), np.zeros((n, t))
+    p, v = np.zeros((n, z.shape[-1])), np.zeros((n, z.shape[-1]))
     pp, pv, vv = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
     last = np.full(n, np.nan)  # time of the last valid sample so far
-    rows = np.zeros((n, t, t)) if history else None
+    rows = np.zeros((n, t, z.shape[-1])) if history else None
     for k in range(t):
         ok = valid[:, k]
         first = ok & np.isnan(last)
         step = ok & ~first
         if step.any():
             dt = np.where(step, times[:, k] - last, 0.0)
-            a, b, c = step_covariance(pp, pv, vv, dt, process_noise(noise.accel, dt))
-            kp, kv = a / (a + r), b / (a + r)
-            nu = eye[k][None] - (wp + dt[:, None] * wv)  # the innovation z_k - predicted p, as a map
-            new_p = wp + dt[:, None] * wv + kp[:, None] * nu
-            new_v = wv + kv[:, None] * nu
-            wp, wv = np.where(step[:, None], new_p, wp), np.where(step[:, None], new_v, wv)
-            pp, pv, vv = (np.where(step, x, y) for x, y in ((a - kp * a, pp), (b - kp * b, pv), (c - kv * b, vv)))
+            (kp, kv), cov = update_covariance(*predict_covariance(pp, pv, vv, dt, process_noise(noise.accel, dt)), r)
+            ahead = p + dt[:, None] * v
+            nu = z[:, k] - ahead  # the innovation
+            p = np.where(step[:, None], ahead + kp[:, None] * nu, p)
+            v = np.where(step[:, None], v + kv[:, None] * nu, v)
+            pp, pv, vv = (np.where(step, new, old) for new, old in zip(cov, (pp, pv, vv)))
         if first.any():
-            wp[first], wv[first] = eye[k], 0.0
+            p[first], v[first] = z[first, k], 0.0
             pp[first], pv[first], vv[first] = r, 0.0, noise.initial_speed**2
         last = np.where(ok, times[:, k], last)
         if history:
-            rows[:, k] = wp
+            rows[:, k] = p
     cov = np.stack([pp, pv, vv], axis=-1)
-    return (wp, wv, cov, rows) if history else (wp, wv, cov)
+    return (p, v, cov, rows) if history else (p, v, cov)
 
 
-def covariance_at(cov: np.ndarray, lead) -> np.ndarray:
-    """Position variance per axis (...,) m^2 of the estimate carried lead s ahead at constant
-    velocity: pp + 2 lead pv + lead^2 vv (no process noise). cov (..., 3)."""
-    lead = np.asarray(lead, dtype=np.float64)
-    return cov[..., 0] + 2 * lead * cov[..., 1] + lead * lead * cov[..., 2]
+def kalman_weights(times: np.ndarray, valid: np.ndarray, noise: TrackingNoise, history: bool = False):
+    """`kalman_filter` as linear maps of the samples: wp, wv (N, T) with p = sum_k wp[:, k] z[:, k]
+    (likewise v), cov (N, 3), and with history=True the maps after every sample (N, T, T)."""
+    return kalman_filter(times, valid, np.eye(np.shape(times)[1])[None], noise, history)
 
 
-__all__ = ["TrackingNoise", "covariance_at", "kalman_weights", "process_noise", "step_covariance"]
+__all__ = ["TrackingNoise", "kalman_filter", "kalman_weights", "predict_covariance", "process_noise", "update_covariance"]
