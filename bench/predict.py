@@ -11,6 +11,8 @@ implementations interleaved in `--rounds` rounds so that a change of load hits a
 
 - CV numpy: last velocity (last two samples) extrapolated over the same 48 times; with goals the
   same (CV has no goals).
+- predict + covariances: the same call, then the prediction's covariances read (they are computed
+  when first read: `covariance`, and with goals `goal_covariance`).
 - eager PyTorch: the network's rollout (the same equations and weights as sfmnn's, checked to
   agree within 1e-3 m) on the window resampled with numpy; with goals one rollout per goal, without
   the goal filter (so that row does less work than sfmnn's).
@@ -50,7 +52,7 @@ SIZES = (1, 10, 100, 1000)
 SAMPLES, DT_IN = 8, 0.4  # the observation
 HORIZON, STEP = 4.8, 0.1
 GOALS = np.array([[12.0, 0.0], [0.0, 12.0], [-12.0, 0.0]])
-TARGETS = {(1, "net1"): 0.3, (1000, "net2"): 5.0}  # ms
+TARGETS = {(1, "net1"): (0.3, "ms"), (1000, "net2"): (8.0, "x CV")}  # issue 13: 0.3 ms; within 8x CV numpy
 
 
 def machine() -> dict:
@@ -129,6 +131,11 @@ class TorchNet:
         return last[:, None] + path.reshape(len(pos), len(goals), -1, 2)
 
 
+def covariances(pred):
+    """Read a prediction's covariances (computed when first read), as a planner that uses them does."""
+    return pred.covariance, pred.goal_covariance
+
+
 def timed(fn, inputs, pause: float = 0.0) -> list[float]:
     """Wall time (s) of fn on each input; pause: s slept before each call (not timed)."""
     out = []
@@ -199,7 +206,8 @@ def main(argv=None) -> int:
             first = pred.predict(pool[0], **kw)
             warm = time.perf_counter() - t
             assert np.isfinite(first.positions).all()
-            impls = {"sfmnn": lambda x: pred.predict(x, **kw), "cv": cv_numpy}
+            impls = {"sfmnn": lambda x: pred.predict(x, **kw), "cv": cv_numpy,
+                     "sfmnn+cov": lambda x: covariances(pred.predict(x, **kw))}
             if tnet is not None and walls is None:
                 impls["torch"] = lambda x: tnet(x, goals)
                 ours = first.positions if goals is None else first.goal_paths
@@ -234,16 +242,21 @@ def main(argv=None) -> int:
           f"{info['loadavg_at_end'][0]:.1f} at the end.")
     print()
     print("| case | pedestrians | goals | sfmnn predict (ms) | CV numpy (ms) | eager PyTorch (ms) | sfmnn / CV | "
-          "PyTorch / sfmnn | target | first call (s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "PyTorch / sfmnn | target | first call (s) | predict + covariances (ms) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, n, k, med, target, warm, _agree, _ in rows:
         tt = med.get("torch")
         ours = med["sfmnn"]
-        verdict = "" if target is None else f"<= {target} ms: " + ("met" if ours <= target else "missed")
+        if target is None:
+            verdict = ""
+        else:
+            limit, unit = target
+            value = ours if unit == "ms" else ours / med["cv"]
+            verdict = f"<= {limit:g} {unit}: " + ("met" if value <= limit else "missed")
         torch_ms = "" if tt is None else f"{tt:.2f}"
         ratio = "" if tt is None else f"{tt / ours:.1f}x"
         print(f"| {name} | {n} | {k} | {ours:.3f} | {med['cv']:.4f} | {torch_ms} | {ours / med['cv']:.0f}x | "
-              f"{ratio} | {verdict} | {warm:.2f} |")
+              f"{ratio} | {verdict} | {warm:.2f} | {med['sfmnn+cov']:.3f} |")
     if args.json:
         Path(args.json).write_text(json.dumps({"machine": info, "models": [src1, src2], "rows": raw}, indent=1))
     return 0

@@ -108,31 +108,42 @@ def test_eth_ucy_fixture_feeds_the_predictor():
     assert (4.0 - 1.3 * since - 1e-4 <= y2).all() and (y2 <= 4.0 - 1.25 * since + 1e-4).all()
 
 
+def covariances(rng, shape) -> np.ndarray:
+    a = rng.normal(size=shape + (2, 2))
+    return a @ np.swapaxes(a, -1, -2)
+
+
 def prediction(goals: bool) -> Prediction:
     rng = np.random.default_rng(0)
     pos = rng.normal(size=(2, 3, 2))
     if not goals:
-        return Prediction(pos, np.array([0.1, 0.2, 0.3]), 5.0, np.array(["ok", "still"]))
+        cov = covariances(rng, (2, 3))
+        cov[1] = np.nan  # as for an "empty" pedestrian: unknown
+        return Prediction(pos, np.array([0.1, 0.2, 0.3]), 5.0, np.array(["ok", "empty"]), uncertainty=lambda: (cov, None))
     paths = rng.normal(size=(2, 2, 3, 2))
     return Prediction(paths[:, 0], np.array([0.1, 0.2, 0.3]), 5.0, np.array(["ok", "short"]), paths,
-                      np.array([[0.7, 0.3], [0.5, 0.5]]))
+                      np.array([[0.7, 0.3], [0.5, 0.5]]), uncertainty=lambda c=covariances(rng, (2, 3)), g=covariances(rng, (2, 2, 3)): (c, g))
 
 
 def test_csv_output_round_trips(tmp_path):
     pred = prediction(goals=False)
     path = write_csv(tmp_path / "out.csv", pred, ids=["a", "b"])
     lines = path.read_text().splitlines()
-    assert lines[0] == "id,k,t,x,y,status" and len(lines) == 1 + 2 * 3
-    assert lines[1].startswith("a,1,5.1,") and lines[-1].endswith(",still")
+    assert lines[0] == "id,k,t,x,y,status,cov_xx,cov_xy,cov_yy" and len(lines) == 1 + 2 * 3
+    assert lines[1].startswith("a,1,5.1,") and lines[-1].endswith(",empty,,,")  # unknown: empty fields, not nan
     back = np.loadtxt(path, delimiter=",", skiprows=1, usecols=(3, 4))
     np.testing.assert_allclose(back.reshape(2, 3, 2), pred.positions, atol=1e-6)
+    cov = np.loadtxt(lines[1:4], delimiter=",", usecols=(6, 7, 8))
+    c = pred.covariance[0]
+    np.testing.assert_allclose(cov, np.stack([c[:, 0, 0], c[:, 0, 1], c[:, 1, 1]], -1), rtol=1e-5)
     pred = prediction(goals=True)
     text = csv_text(pred)
     lines = text.splitlines()
-    assert lines[0] == "id,k,t,x,y,goal,prob,status" and len(lines) == 1 + 2 * 2 * 3
+    assert lines[0] == "id,k,t,x,y,goal,prob,status,cov_xx,cov_xy,cov_yy" and len(lines) == 1 + 2 * 2 * 3
     assert lines[4].split(",")[5:7] == ["1", "0.3"]
-    back = np.loadtxt(text.splitlines()[1:], delimiter=",", usecols=(3, 4))
-    np.testing.assert_allclose(back.reshape(2, 2, 3, 2), pred.goal_paths, atol=1e-6)
+    back = np.loadtxt(text.splitlines()[1:], delimiter=",", usecols=(3, 4, 10))
+    np.testing.assert_allclose(back[:, :2].reshape(2, 2, 3, 2), pred.goal_paths, atol=1e-6)
+    np.testing.assert_allclose(back[:, 2].reshape(2, 2, 3), pred.goal_covariance[..., 1, 1], rtol=1e-5)
 
 
 def test_json_output(tmp_path):
@@ -145,7 +156,10 @@ def test_json_output(tmp_path):
     assert p["goals"][0]["prob"] == 0.5
     np.testing.assert_allclose(p["goals"][1]["positions"], pred.goal_paths[1, 1], atol=1e-6)
     np.testing.assert_allclose(p["positions"], pred.positions[1], atol=1e-6)
-    assert "goals" not in json.loads(write_json(tmp_path / "b.json", prediction(False)).read_text())["pedestrians"][0]
+    np.testing.assert_allclose(p["covariance"], pred.covariance[1], rtol=1e-5)
+    np.testing.assert_allclose(p["goals"][1]["covariance"], pred.goal_covariance[1, 1], rtol=1e-5)
+    plain = json.loads(write_json(tmp_path / "b.json", prediction(False)).read_text())["pedestrians"]
+    assert "goals" not in plain[0] and plain[1]["covariance"] is None  # unknown: null, never NaN
     with pytest.raises(InputError, match="name it"):
         write_prediction(tmp_path / "out.txt", pred)
     with pytest.raises(InputError, match="one entry per pedestrian"):

@@ -215,6 +215,23 @@ def cmd_evaluate(args) -> None:
           markdown_table(result))
 
 
+def cmd_calibrate(args) -> None:
+    from sfmnn.data.download import resolve_data_dir
+    from sfmnn.experiments.calibration import calibrate_eth_ucy, markdown_coverage
+    from sfmnn.files import atomic_write, check_writable
+    from sfmnn.learn.model import load_model
+    from sfmnn.predict.predictor import Predictor
+
+    data_dir = resolve_data_dir(args.data_dir)
+    predictor = Predictor(load_model(_model_file(args.model), expect="net1"))
+    if args.out:
+        check_writable(args.out)
+    result = calibrate_eth_ucy(data_dir, predictor, protocol=args.protocol) | {"model": args.model}
+    if args.out:
+        atomic_write(args.out, (json.dumps(result, indent=2) + "\n").encode())
+    _emit(args, result, markdown_coverage(result))
+
+
 def cmd_goals(args) -> None:
     from sfmnn.experiments.goal_experiments import goals_report
 
@@ -391,6 +408,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="write table_<protocol>.md and .csv here (trained baselines go to OUT/models)")
     p.add_argument("--cache", type=Path, help="folder for trained FF/LSTM baselines (default OUT/models)")
     p.add_argument("--baseline-epochs", type=_positive_int, default=60, help="most epochs of FF/LSTM training (default 60)")
+
+    p = command("calibrate", cmd_calibrate, "fit the covariance's walker deviation on ETH/UCY and measure its coverage, leave-one-out")
+    p.add_argument("benchmark", choices=["eth-ucy"], help="which benchmark")
+    p.add_argument("--data-dir", help="ETH/UCY folder (layout <scene>/<split>/*.txt; default: $SFMNN_DATA_DIR)")
+    p.add_argument("--model", default="net1", help="a shipped model's name or a net1 model file (default net1)")
+    p.add_argument("--protocol", choices=["schoeller", "sgan"], default="schoeller",
+                   help="which benchmark windows (default schoeller: >= 2 future steps, scored where present)")
+    p.add_argument("--out", type=Path, help="also write the result as JSON to this file")
 
     p = command("goals", cmd_goals, "multi-goal intent estimation (GPB1) in cross or hallway, against the oracle (paper Fig. 4, 8, 9)")
     p.add_argument("--model", type=Path, required=True, help="a net2 model file")

@@ -29,6 +29,7 @@ class PreparedHistories:
     """Histories prepared for the network, per pedestrian (N rows)."""
 
     origin: np.ndarray  # (N, 2) float64 m, estimated position at the last valid sample (0 for empty)
+    velocity: np.ndarray  # (N, 2) float64 m/s, estimated velocity there (also for the ones held still; 0 for empty)
     window: np.ndarray  # (N, 10, 2) float32 m, relative to origin
     state_cov: np.ndarray  # (N, 3) float64 (pp, pv, vv) per axis, m^2, m^2/s, m^2/s^2 (NaN for empty)
     grid: np.ndarray | None  # (G, N, 2) float32 m relative to origin, NaN before the first sample
@@ -107,10 +108,9 @@ def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float
     grid = _resample(tt, pos, count, t_last, origin, model_dt, g).transpose(1, 0, 2)
     rel = np.where(valid[..., None], pos - origin[:, None], 0.0)
     shift, velocity, cov = kalman_filter(np.where(valid, tt, 0.0), valid, rel, noise)  # shift: estimate - last sample
-    window = _offsets(model_dt)[None, :, None] * velocity[:, None]
     t_first = np.where(count > 0, tt[:, 0] if t else 0.0, 0.0)
     padded = t_last - t_first < (WINDOW - 1) * model_dt - 1e-9
-    return _finish(origin + shift, window, grid - shift[None] if grid_len > 0 else None, cov, lag, padded, count,
+    return _finish(origin + shift, velocity, grid - shift[None] if grid_len > 0 else None, cov, lag, padded, count,
                    t0, model_dt, max_gap, still_speed)
 
 
@@ -119,9 +119,11 @@ def _offsets(model_dt: float) -> np.ndarray:
     return (np.arange(WINDOW) - (WINDOW - 1)) * model_dt
 
 
-def _finish(origin, window, grid, cov, lag, padded, count, t0, model_dt, max_gap, still_speed) -> PreparedHistories:
-    """Each pedestrian's rule (sfmnn.predict.predictor's docstring), and the arrays for the network."""
+def _finish(origin, velocity, grid, cov, lag, padded, count, t0, model_dt, max_gap, still_speed) -> PreparedHistories:
+    """Each pedestrian's rule (sfmnn.predict.predictor's docstring), and the arrays for the network
+    (the window: the last 10 points of the 0.1 s grid on the line through the estimated state)."""
     n = origin.shape[0]
+    window = _offsets(model_dt)[None, :, None] * velocity[:, None]
     speed = np.hypot(*(window[:, 0] - window[:, -1]).T) / ((WINDOW - 1) * model_dt)
     status = np.full(n, OK, np.int8)
     status[padded] = PADDED
@@ -134,7 +136,7 @@ def _finish(origin, window, grid, cov, lag, padded, count, t0, model_dt, max_gap
         window = np.where(hold[:, None, None], 0.0, window)
         if grid is not None:
             grid = np.where(hold[None, :, None], np.nan, grid)
-    return PreparedHistories(origin, window.astype(np.float32), cov,
+    return PreparedHistories(origin, velocity, window.astype(np.float32), cov,
                              None if grid is None else grid.astype(np.float32), lag, status, t0)
 
 
@@ -143,11 +145,17 @@ _MATRICES: OrderedDict = OrderedDict()
 
 def _regular_matrices(ts: np.ndarray, model_dt: float, g: int, noise: TrackingNoise):
     """For one increasing time base ts (T,): the filter's position map wp (T,) (the estimate minus
-    the last sample = wp @ (z - z_last)), the window map (10, T) (the window relative to the estimate),
-    the grid's interpolation matrix (g, T) (NaN rows before the first sample), the state covariance
-    (3,), and whether less than the window's span was observed. Cached per (ts, dt, g, noise)."""
+    the last sample = wp @ (z - z_last)), its velocity map wv (T,), the grid's interpolation matrix
+    (g, T) (NaN rows before the first sample), the state covariance (3,), and whether less than the
+    window's span was observed.
+
+    They depend on the stamps relative to the last one only, which are rounded to 1 us and are the
+    cache key: a loop passing absolute stamps (a clock at 1.7e9 s carries ~2e-7 s of float64 noise)
+    meets the same maps at every call, and the answer never depends on what was cached before."""
+    ts = np.round(ts - ts[-1], 6)
     key = (ts.tobytes(), model_dt, g, noise)
     if key in _MATRICES:
+        _MATRICES.move_to_end(key)
         return _MATRICES[key]
     t = len(ts)
     q = ts[-1] + (np.arange(g) - (g - 1)) * model_dt
@@ -161,8 +169,7 @@ def _regular_matrices(ts: np.ndarray, model_dt: float, g: int, noise: TrackingNo
     M[np.arange(g), right] += w
     M[q < ts[0] - 1e-9] = np.nan
     wp, wv, cov = kalman_weights(ts[None], np.ones((1, t), bool), noise)
-    Mw = _offsets(model_dt)[:, None] * wv
-    entry = (wp[0], Mw, M - wp, cov[0], bool(ts[-1] - ts[0] < (WINDOW - 1) * model_dt - 1e-9))
+    entry = (wp[0], wv[0], M - wp, cov[0], bool(ts[-1] - ts[0] < (WINDOW - 1) * model_dt - 1e-9))
     _MATRICES[key] = entry
     if len(_MATRICES) > 32:
         _MATRICES.popitem(last=False)
@@ -172,14 +179,14 @@ def _regular_matrices(ts: np.ndarray, model_dt: float, g: int, noise: TrackingNo
 def _prepare_regular(pos, ts, model_dt, g, need_grid, max_gap, still_speed, noise) -> PreparedHistories:
     """prepare's common case: one increasing time base, no sample missing (a matrix product)."""
     n, t = pos.shape[:2]
-    wp, Mw, Mg, cov, padded = _regular_matrices(ts, model_dt, g, noise)
+    wp, wv, Mg, cov, padded = _regular_matrices(ts, model_dt, g, noise)
     last = pos[:, -1]
     rel = (pos - last[:, None]).transpose(1, 0, 2).reshape(t, 2 * n)  # one GEMM for all rows
     origin = last + (wp @ rel).reshape(n, 2)
-    window = (Mw @ rel).reshape(WINDOW, n, 2).transpose(1, 0, 2)
+    velocity = (wv @ rel).reshape(n, 2)
     grid = (Mg @ rel).reshape(g, n, 2) if need_grid else None
     count = np.full(n, t)
-    return _finish(origin, window, grid, np.broadcast_to(cov, (n, 3)), np.zeros(n), np.full(n, padded and t > 1),
+    return _finish(origin, velocity, grid, np.broadcast_to(cov, (n, 3)), np.zeros(n), np.full(n, padded and t > 1),
                    count, float(ts[-1]), model_dt, max_gap, still_speed)
 
 

@@ -19,11 +19,15 @@ that is not a finite number raises DataFileError naming the file and line.
 
 Writing (`write_csv`, `write_json`, or `write_prediction` by the file's extension):
 
-- CSV columns `id,k,t,x,y,status` (k = 1 .. H the step, t in s in the input's time base: t0 +
-  k step), with goals `id,k,t,x,y,goal,prob,status`: one row per pedestrian, goal and step, goal
-  the index of the candidate goal (0 .. K-1) and prob its probability.
+- CSV columns `id,k,t,x,y,status,cov_xx,cov_xy,cov_yy` (k = 1 .. H the step, t in s in the input's
+  time base: t0 + k step; cov_* the position's covariance in m^2, empty for an "empty" pedestrian),
+  with goals `id,k,t,x,y,goal,prob,status,cov_xx,cov_xy,cov_yy`: one row per pedestrian, goal and
+  step, goal the index of the candidate goal (0 .. K-1) and prob its probability.
 - JSON: {"t0", "times", "pedestrians": [{"id", "status", "positions": [[x, y], ..],
-  "goals": [{"goal", "prob", "positions"}, ..]}]} ("goals" only with goals).
+  "covariance": [[[xx, xy], [xy, yy]], ..], "goals": [{"goal", "prob", "positions", "covariance"}, ..]}]}
+  ("goals" only with goals; "covariance" null for an "empty" pedestrian), and "ellipses":
+  [{"probability", "radius"}, ..]: the ellipse (p - position)' covariance^-1 (p - position) <= radius^2
+  holds that probability of the predicted distribution (radius 2 is not 86.5 % here: it is heavy-tailed).
 """
 
 from __future__ import annotations
@@ -43,6 +47,7 @@ from sfmnn.predict.predictor import Prediction
 
 FRAME_SECONDS = 0.04  # s per frame id: ETH/UCY's 10 frame ids = 0.4 s
 HISTORY = 3.2  # s of each pedestrian's track kept by default
+ELLIPSES = (0.3935, 0.5, 0.8647, 0.9, 0.95, 0.99)  # probabilities whose ellipse radius the JSON gives (1 and 2 sigma of a Gaussian first)
 
 
 @dataclass(frozen=True, eq=False)
@@ -273,21 +278,39 @@ def csv_text(pred: Prediction, ids=None) -> str:
     t = pred.t0 + pred.times
     H = len(t)
     k = np.arange(1, H + 1)
+    cov_columns = ["cov_xx", "cov_xy", "cov_yy"]
     if pred.goal_paths is None:
-        w.writerow(["id", "k", "t", "x", "y", "status"])
+        w.writerow(["id", "k", "t", "x", "y", "status", *cov_columns])
         for i, pid in enumerate(ids):
             for j in range(H):
                 x, y = pred.positions[i, j]
-                w.writerow([pid, k[j], f"{t[j]:.6g}", f"{x:.6f}", f"{y:.6f}", pred.status[i]])
+                w.writerow([pid, k[j], f"{t[j]:.6g}", f"{x:.6f}", f"{y:.6f}", pred.status[i],
+                            *_cov_fields(pred.covariance, (i, j))])
     else:
-        w.writerow(["id", "k", "t", "x", "y", "goal", "prob", "status"])
+        w.writerow(["id", "k", "t", "x", "y", "goal", "prob", "status", *cov_columns])
         for i, pid in enumerate(ids):
             for g in range(pred.goal_paths.shape[1]):
                 prob = f"{pred.goal_probs[i, g]:.6g}"
                 for j in range(H):
                     p = pred.goal_paths[i, g, j]
-                    w.writerow([pid, k[j], f"{t[j]:.6g}", f"{p[0]:.6f}", f"{p[1]:.6f}", g, prob, pred.status[i]])
+                    w.writerow([pid, k[j], f"{t[j]:.6g}", f"{p[0]:.6f}", f"{p[1]:.6f}", g, prob, pred.status[i],
+                                *_cov_fields(pred.goal_covariance, (i, g, j))])
     return buf.getvalue()
+
+
+def _cov_fields(cov: np.ndarray | None, at: tuple) -> list[str]:
+    """cov_xx, cov_xy, cov_yy of the (2, 2) matrix cov[at] as CSV fields (empty if unknown)."""
+    if cov is None or not np.isfinite(cov[at]).all():
+        return ["", "", ""]
+    c = cov[at]
+    return [f"{c[0, 0]:.6g}", f"{c[0, 1]:.6g}", f"{c[1, 1]:.6g}"]
+
+
+def _cov_json(cov: np.ndarray | None):
+    """(H, 2, 2) covariances as nested lists (6 significant digits), None if unknown."""
+    if cov is None or not np.isfinite(cov).all():
+        return None
+    return [[[float(f"{v:.6g}") for v in row] for row in m] for m in cov]
 
 
 def json_data(pred: Prediction, ids=None) -> dict:
@@ -295,13 +318,18 @@ def json_data(pred: Prediction, ids=None) -> dict:
     ids = _check(pred, ids)
     peds = []
     for i, pid in enumerate(ids):
-        entry = {"id": str(pid), "status": str(pred.status[i]), "positions": np.round(pred.positions[i], 6).tolist()}
+        entry = {"id": str(pid), "status": str(pred.status[i]), "positions": np.round(pred.positions[i], 6).tolist(),
+                 "covariance": _cov_json(None if pred.covariance is None else pred.covariance[i])}
         if pred.goal_paths is not None:
             entry["goals"] = [{"goal": g, "prob": float(pred.goal_probs[i, g]),
-                               "positions": np.round(pred.goal_paths[i, g], 6).tolist()}
+                               "positions": np.round(pred.goal_paths[i, g], 6).tolist(),
+                               "covariance": _cov_json(None if pred.goal_covariance is None else pred.goal_covariance[i, g])}
                               for g in range(pred.goal_paths.shape[1])]
         peds.append(entry)
-    return {"t0": float(pred.t0), "times": [float(v) for v in pred.times], "pedestrians": peds}
+    out = {"t0": float(pred.t0), "times": [float(v) for v in pred.times], "pedestrians": peds}
+    if pred.motion_noise is not None:
+        out["ellipses"] = [{"probability": p, "radius": round(pred.ellipse_radius(p), 6)} for p in ELLIPSES]
+    return out
 
 
 def json_text(pred: Prediction, ids=None) -> str:

@@ -24,13 +24,18 @@ answers (`Prediction.status`, checked in this order):
     "ok"      the network's open-loop rollout from the window (sfmnn.predict.dynamics)
     "goal_unknown"  (Net2 only) as "ok" or "padded", but the goal filter preferred no goal (its
               probabilities are all equal: the history is shorter than the filter's 1 s warm-up):
-              `positions` is then the probability-weighted mean of the per-goal paths, which does
-              not depend on the order the goals were given in
+              `positions` is then the motion model's (Net1's) path, which does not depend on the
+              order the goals were given in
 
 The reference time t0 is the latest valid sample over all pedestrians; a pedestrian last seen
 earlier (a dropped detection) is rolled out from its own last sample and read at the same absolute
 times t0 + step .. t0 + H step as everyone else. Results are finite for every input the checks let
-through; bad input raises InputError with one line naming what was wrong.
+through (but the covariance of an "empty" pedestrian, NaN); bad input raises InputError with one line
+naming what was wrong.
+
+Every path comes with a covariance per time (`Prediction.covariance`, m^2): the filter's state
+uncertainty carried ahead plus a walker's deviation along and across the path's heading, fitted on
+real walkers (sfmnn.predict.uncertainty; how well it covers them: docs/predictor.md).
 
 Networks: Net1 predicts from motion alone (no goals, no walls). Net2 needs candidate goals: it rolls
 out once per goal with e_d along the shortest collision-free path through the walls (the navigator
@@ -53,7 +58,8 @@ from __future__ import annotations
 import math
 import numbers
 from collections import OrderedDict
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from importlib import resources
 from os import PathLike
 from pathlib import Path
@@ -69,6 +75,7 @@ from sfmnn.predict.goals import GoalConfig
 from sfmnn.predict.goals_kernel import filter_consts, gpb1
 from sfmnn.predict.histories import STATUS, STILL_, PreparedHistories, prepare
 from sfmnn.predict.state_estimate import TrackingNoise
+from sfmnn.predict.uncertainty import MotionNoise, covariance_components, ellipse_radius
 from sfmnn.world.geometry import check_walls
 from sfmnn.world.navigation import Navigator, build_navigator, plan_goal
 
@@ -86,7 +93,7 @@ class Prediction:
     arrays are views in the compute layout: np.ascontiguousarray where a C buffer is needed).
 
     positions:  (N, H, 2) m at times t0 + times; with goals, the path to the most probable goal
-                (the probability-weighted mean of the paths for "goal_unknown")
+                (the motion model's path for "goal_unknown")
     times:      (H,) s after t0: step, 2 step, .. H step
     t0:         s, the reference time in the input's time base (latest valid sample of anyone)
     status:     (N,) str, the rule that answered each pedestrian (module docstring): ok, padded,
@@ -94,6 +101,16 @@ class Prediction:
     goal_paths: (N, K, H, 2) m, one path per candidate goal (None without goals)
     goal_probs: (N, K), each row sums to 1 (None without goals); uniform (1/K) for the pedestrians
                 that stand (still, short, empty, stale): they show no direction
+    motion_noise: the sfmnn.predict.uncertainty.MotionNoise of the covariances
+    uncertainty: what computes (covariance, goal_covariance) when one is first read (the Predictor's;
+                None: no covariances)
+
+    And, computed when first read (so a loop that does not read them does not pay for them):
+    covariance: (N, H, 2, 2) m^2, the second moment of each position's predicted distribution
+                (sfmnn.predict.uncertainty; NaN for "empty"); the ellipse holding probability p is
+                (x - positions)' covariance^-1 (x - positions) <= ellipse_radius(p)^2
+    goal_covariance: (N, K, H, 2, 2) m^2, the same per goal path (None without goals); with
+                goal_probs, the goals' mixture
     """
 
     positions: np.ndarray
@@ -102,6 +119,27 @@ class Prediction:
     status: np.ndarray
     goal_paths: np.ndarray | None = None
     goal_probs: np.ndarray | None = None
+    motion_noise: MotionNoise | None = None
+    uncertainty: Callable[[], tuple[np.ndarray, np.ndarray | None]] | None = field(default=None, repr=False)
+
+    @property
+    def covariance(self) -> np.ndarray | None:
+        return self._covariances()[0]
+
+    @property
+    def goal_covariance(self) -> np.ndarray | None:
+        return self._covariances()[1]
+
+    def _covariances(self) -> tuple:
+        if "_cov" not in self.__dict__:  # computed once (a race computes it twice, alike)
+            object.__setattr__(self, "_cov", self.uncertainty() if self.uncertainty is not None else (None, None))
+        return self.__dict__["_cov"]
+
+    def ellipse_radius(self, probability: float) -> float:
+        """The radius r (in sds of `covariance`) of the ellipse around each position that holds
+        `probability` of its predicted distribution: for the shipped noise's heavy-tailed law 0.60 at
+        39.3 %, 2.07 at 86.5 % and 3.13 at 95 %, where a Gaussian's would be 1, 2 and 2.45."""
+        return ellipse_radius(self.motion_noise or MotionNoise(), probability)
 
 
 def _bucket(n: int) -> int:
@@ -146,12 +184,13 @@ class Predictor:
     (None: its defaults at the model's dt). tracking_noise: sfmnn.predict.state_estimate.TrackingNoise,
     the state estimate's noise levels (None: its defaults, 2 cm position noise). motion_model: the
     Net1 Model a Net2 predictor answers with when no goal is preferred (status "goal_unknown"; None:
-    the shipped net1, loaded when first needed).
+    the shipped net1, loaded when first needed). motion_noise: sfmnn.predict.uncertainty.MotionNoise,
+    a walker's deviation from the path in the covariance (None: the values fitted on ETH/UCY).
     """
 
     def __init__(self, model: Model, *, still_speed: float = 0.2, max_gap: float = 2.0,
                  goal_history: float = 3.2, goal_config=None, tracking_noise: TrackingNoise | None = None,
-                 motion_model: Model | None = None):
+                 motion_model: Model | None = None, motion_noise: MotionNoise | None = None):
         if not isinstance(model, Model):
             _fail(f"Predictor needs a sfmnn.learn.model.Model, got {type(model).__name__}")
         for name, value in (("still_speed", still_speed), ("max_gap", max_gap), ("goal_history", goal_history)):
@@ -170,6 +209,9 @@ class Predictor:
         if tracking_noise is not None and not isinstance(tracking_noise, TrackingNoise):
             _fail(f"tracking_noise must be a sfmnn.predict.state_estimate.TrackingNoise, got {type(tracking_noise).__name__}")
         self.tracking_noise = TrackingNoise() if tracking_noise is None else tracking_noise
+        if motion_noise is not None and not isinstance(motion_noise, MotionNoise):
+            _fail(f"motion_noise must be a sfmnn.predict.uncertainty.MotionNoise, got {type(motion_noise).__name__}")
+        self.motion_noise = MotionNoise() if motion_noise is None else motion_noise
         if motion_model is not None and not (isinstance(motion_model, Model) and motion_model.spec.kind == "net1"):
             _fail("motion_model must be a net1 sfmnn.learn.model.Model (the prediction when no goal is preferred)")
         if motion_model is not None and float(motion_model.context.get("dt", 0.1)) != self.dt:
@@ -196,7 +238,7 @@ class Predictor:
         """The Net1 predictor of `motion_model` (the shipped net1 if none was given), built once."""
         if self._motion_predictor is None:
             model = self.motion_model or load_model(pretrained_path("net1"), expect="net1")
-            self._motion_predictor = Predictor(model, tracking_noise=self.tracking_noise)
+            self._motion_predictor = Predictor(model, tracking_noise=self.tracking_noise, motion_noise=self.motion_noise)
         return self._motion_predictor
 
     @property
@@ -235,7 +277,8 @@ class Predictor:
             k = 0 if g is None else g.shape[1]
             empty = np.zeros((0, H, 2))
             return Prediction(empty, times_out, hist.t0, np.zeros(0, "<U6"),
-                              None if g is None else np.zeros((0, k, H, 2)), None if g is None else np.zeros((0, k)))
+                              None if g is None else np.zeros((0, k, H, 2)), None if g is None else np.zeros((0, k)),
+                              self.motion_noise, lambda: (np.zeros((0, H, 2, 2)), None if g is None else np.zeros((0, k, H, 2, 2))))
         b = _bucket(n)
         lag_steps = _lag_bucket(hist.lag, hist.status, self.dt)
         scene, goal = (None, None) if g is None else self._frame(hist, g, walls, b)
@@ -244,8 +287,10 @@ class Predictor:
         m = 1 if g is None else g.shape[1]
         flat = self._positions(np.asarray(launched), hist, m, H, step, every)  # (H, 2, N * M)
         status = np.asarray(STATUS)[hist.status]
+        noise = self.motion_noise  # as it is now: the covariances are computed when first read
         if g is None:
-            return Prediction(flat.transpose(2, 0, 1), times_out, hist.t0, status)
+            return Prediction(flat.transpose(2, 0, 1), times_out, hist.t0, status, motion_noise=noise,
+                              uncertainty=lambda: (_covariance(flat, hist, times_out, noise), None))
         probs = np.array(mu, dtype=np.float64).T[:n]
         uniform = (hist.status >= STILL_) | ~np.isfinite(probs).all(axis=1)
         probs[uniform] = 1.0 / m
@@ -260,7 +305,8 @@ class Predictor:
             best[:, :, unknown] = self._positions(np.asarray(alone), hist, 1, H, step, every)[:, :, unknown]
             status = status.astype(f"<U{len(GOAL_UNKNOWN)}")
             status[unknown] = GOAL_UNKNOWN
-        return Prediction(best.transpose(2, 0, 1), times_out, hist.t0, status, paths, probs)
+        return Prediction(best.transpose(2, 0, 1), times_out, hist.t0, status, paths, probs, noise,
+                          lambda: (_covariance(best, hist, times_out, noise), _covariance(flat, hist, times_out, noise, m).reshape(n, m, H, 2, 2)))
 
     def warmup(self, n: int, *, goals: int = 0, walls=None, horizon: float = 4.8, step: float = 0.1,
                history: int = 10, dt: float | None = None) -> None:
@@ -417,6 +463,17 @@ class Predictor:
                 self._navs.popitem(last=False)
         self._navs.move_to_end(key)
         return *self._navs[key], plan._replace(via=plan.via[..., keep])
+
+
+def _covariance(flat: np.ndarray, hist: PreparedHistories, times: np.ndarray, noise: MotionNoise, m: int = 1) -> np.ndarray:
+    """The covariance (C, H, 2, 2) m^2 (a view) of paths flat (H, 2, C) m, C = N m (pedestrian c // m),
+    at times (H,) s after t0 (sfmnn.predict.uncertainty)."""
+    def per_path(a):  # (N, k) -> (k, C)
+        return np.repeat(a.T, m, axis=1) if m > 1 else np.ascontiguousarray(a.T)
+
+    lag = np.repeat(hist.lag, m)[None] if (hist.lag != 0).any() else 0.0  # s from each one's last sample to t0
+    return covariance_components(flat, per_path(hist.origin), per_path(hist.velocity), per_path(hist.state_cov),
+                                 times[:, None] + lag, noise).transpose(3, 0, 1, 2)
 
 
 def _lag_bucket(lag: np.ndarray, status: np.ndarray, dt: float) -> int:
