@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Create .venv (Python 3.11) and install sfmnn with pinned dependencies. Idempotent: it re-installs only
+# Create .venv (Python 3.11, or $PYTHON: 3.12 and 3.13 work) and install sfmnn with pinned dependencies. Idempotent: it re-installs only
 # when pyproject.toml or requirements.lock changed. Usage: scripts/setup.sh [extra,...]
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -41,11 +41,14 @@ TIMEOUT = 60  # s for a child to reach its stop, or to end once killed
 # just after the rename onto NAME; either touches "marker" and sleeps there. {"slow": s} sleeps s after
 # every checkpoint. {"started": PATH} touches PATH once the imports are done, right before main().
 DRIVER = r"""
-import builtins, json, os, sys, time
+import builtins, json, os, signal, sys, time
 from pathlib import Path
 import sfmnn.files, sfmnn.learn.train
 from sfmnn.cli import main
 
+# Ctrl-C as at a terminal: a test run started as a background job (CI scripts, `cmd &`) passes SIGINT on
+# ignored, and a child that ignores it would sleep through the test's SIGINT
+signal.signal(signal.SIGINT, signal.default_int_handler)
 fault = json.loads(os.environ["SFMNN_TEST_FAULT"])
 
 def stop():

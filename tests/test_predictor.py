@@ -535,3 +535,28 @@ def test_the_motion_model_must_be_a_net1_at_the_same_step():
     slow = Model(m.spec, m.params, m.config, m.history, m.metrics, m.context | {"dt": 0.2})
     with pytest.raises(InputError, match="motion_model must work at the model's 0.1 s step, not 0.2 s"):
         Predictor(hand_model("net2"), motion_model=slow)
+
+
+def test_big_batches_run_in_halves_with_the_same_answer(monkeypatch):
+    """From SPLIT padded pedestrians on (open space) the rollout and the goal filter run as two halves
+    side by side; every pedestrian's columns are its own, so the answer is bit for bit the whole's."""
+    import os
+
+    import sfmnn.predict.predictor as predictor_module
+
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("one core: the Predictor does not split")
+    rng = np.random.default_rng(5)
+    k = np.arange(8)[None, :, None] * 0.4
+    walkers = rng.uniform(-5, 5, (600, 1, 2)) + k * rng.uniform(-1.5, 1.5, (600, 1, 2)) + rng.normal(0, 0.02, (600, 8, 2))
+    goals = np.array([[12.0, 0.0], [0.0, 12.0], [-12.0, 0.0]])
+    for kind, g in (("net1", None), ("net2", goals)):
+        p = Predictor(hand_model(kind))
+        split = p.predict(walkers, dt=0.4, goals=g)
+        monkeypatch.setattr(predictor_module, "SPLIT", 10**9)
+        whole = p.predict(walkers, dt=0.4, goals=g)
+        monkeypatch.setattr(predictor_module, "SPLIT", 512)
+        np.testing.assert_array_equal(split.positions, whole.positions)
+        if g is not None:
+            np.testing.assert_array_equal(split.goal_probs, whole.goal_probs)
+            np.testing.assert_array_equal(split.goal_paths, whole.goal_paths)

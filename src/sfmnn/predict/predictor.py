@@ -57,8 +57,10 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 from collections import OrderedDict
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from importlib import resources
 from os import PathLike
@@ -80,6 +82,7 @@ from sfmnn.world.geometry import check_walls
 from sfmnn.world.navigation import Navigator, build_navigator, plan_goal
 
 MIN_BUCKET = 8  # smallest padded number of pedestrians
+SPLIT = 512  # padded batches at least this big run in two halves side by side (open space; docs/benchmarks.md)
 GOAL_UNKNOWN = "goal_unknown"  # the status of a pedestrian whose goal probabilities are all equal
 UNINFORMATIVE = 1e-6  # goal probabilities closer together than this carry no information
 MAX_HORIZON = 60.0  # s: longer horizons are refused (each distinct one compiles a new loop)
@@ -285,13 +288,13 @@ class Predictor:
         launched = self._launch(hist, goal, scene, b, steps + lag_steps)
         mu = None if g is None else self._goal_probabilities(hist, goal, b, scene)
         m = 1 if g is None else g.shape[1]
-        flat = self._positions(np.asarray(launched), hist, m, H, step, every)  # (H, 2, N * M)
+        flat = self._positions(_result(launched), hist, m, H, step, every)  # (H, 2, N * M)
         status = np.asarray(STATUS)[hist.status]
         noise = self.motion_noise  # as it is now: the covariances are computed when first read
         if g is None:
             return Prediction(flat.transpose(2, 0, 1), times_out, hist.t0, status, motion_noise=noise,
                               uncertainty=lambda: (_covariance(flat, hist, times_out, noise), None))
-        probs = np.array(mu, dtype=np.float64).T[:n]
+        probs = np.array(_result(mu), dtype=np.float64).T[:n]
         uniform = (hist.status >= STILL_) | ~np.isfinite(probs).all(axis=1)
         probs[uniform] = 1.0 / m
         probs /= probs.sum(axis=1, keepdims=True)
@@ -388,16 +391,16 @@ class Predictor:
         return window
 
     def _launch(self, hist: PreparedHistories, goal, scene, b: int, steps: int):
-        """Dispatch the rollout of the padded batch; returns the (not yet finished) jax array
-        (steps, 2, B * M) m relative to each pedestrian's last position. goal, scene: `_frame`'s
-        answer (None, None: Net1)."""
+        """Dispatch the rollout of the padded batch; returns the (not yet finished) answer (`_result`
+        gives it: (steps, 2, B * M) m relative to each pedestrian's last position). goal, scene:
+        `_frame`'s answer (None, None: Net1)."""
         n = hist.origin.shape[0]
         window = self._padded_window(hist, b)
-        if goal is None:
-            return rollout_paths(self.spec, self._params, window, None, None, None, None, self._scale, self._dt, steps, 1)
+        if scene is None:  # open space: every pedestrian's columns are independent, halves may run side by side
+            k = 1 if goal is None else goal.shape[1]
+            return _halves(lambda sl: rollout_paths(self.spec, self._params, window[sl], None if goal is None else goal[sl],
+                                                    None, None, None, self._scale, self._dt, steps, k), b, axis=2)
         k = goal.shape[1]
-        if scene is None:
-            return rollout_paths(self.spec, self._params, window, goal, None, None, None, self._scale, self._dt, steps, k)
         o, nav, plan = scene
         off = np.zeros((b, 2), np.float32)
         off[:n] = hist.origin - o
@@ -423,7 +426,7 @@ class Predictor:
         return obs, nav, plan, missing
 
     def _goal_probabilities(self, hist: PreparedHistories, goal, b: int, scene):
-        """Goal probabilities (K, B) (a jax array, maybe still computing) after the GPB1 filter of
+        """Goal probabilities (K, B) (maybe still computing: `_result` gives them) after the GPB1 filter of
         sfmnn.predict.goals, compiled as `gpb1`, has run over `_filter_observations` with Net2 as the
         mode model. goal, scene: `_frame`'s answer (scene None: open space)."""
         k = goal.shape[1]
@@ -436,9 +439,11 @@ class Predictor:
         warm_linear = G > WINDOW and not missing[:WINDOW].any()
         if G == WINDOW + 1:  # one step after the warm-up: XLA runs a one-step scan much slower than two
             obs = np.concatenate([obs, np.full((1, 2, b), np.nan, np.float32)])  # NaN: not observed
-        open_space = scene is None
-        return gpb1(self.spec, cfg.window == "filtered", warm_linear, self._params, self._scale, obs,
-                    goal if open_space else None, None if open_space else nav, plan, consts)
+        filtered = cfg.window == "filtered"
+        if scene is None:
+            return _halves(lambda sl: gpb1(self.spec, filtered, warm_linear, self._params, self._scale, obs[:, :, sl], goal[sl],
+                                           None, None, consts), b, axis=1)
+        return gpb1(self.spec, filtered, warm_linear, self._params, self._scale, obs, None, nav, plan, consts)
 
     def _plan(self, walls: np.ndarray, g: np.ndarray, b: int):
         """(origin o (2,) float64, Navigator, GoalPlan (B, K)) for walls and goals g (N, K, 2) m in the
@@ -474,6 +479,43 @@ def _covariance(flat: np.ndarray, hist: PreparedHistories, times: np.ndarray, no
     lag = np.repeat(hist.lag, m)[None] if (hist.lag != 0).any() else 0.0  # s from each one's last sample to t0
     return covariance_components(flat, per_path(hist.origin), per_path(hist.velocity), per_path(hist.state_cov),
                                  times[:, None] + lag, noise).transpose(3, 0, 1, 2)
+
+
+def _halves(compute, b: int, axis: int):
+    """compute(slice) for the whole padded batch of b pedestrians, or, for b >= SPLIT on a machine with
+    two cores or more, for its two halves at once on the worker threads (XLA runs each call on one
+    core; columns are per pedestrian, so the halves' answers, joined along `axis`, are the whole's).
+    Returns a jax array (maybe still computing) or a `_Joined`; `_result` gives the numpy answer."""
+    if b < SPLIT or (os.cpu_count() or 1) < 2:
+        return compute(slice(None))
+    pool = _pool()  # halves, not smaller pieces: quarters of 1024 were slower on 2 cores (docs/benchmarks.md)
+    h = b // 2
+    return _Joined([pool.submit(lambda sl: np.asarray(compute(sl)), sl) for sl in (slice(0, h), slice(h, b))], axis)
+
+
+@dataclass(frozen=True)
+class _Joined:
+    """The halves of `_halves`, still computing on the worker threads."""
+
+    parts: list
+    axis: int
+
+
+def _result(x) -> np.ndarray:
+    """The numpy value of a compiled call's answer (waits for it): a jax array or a `_Joined`."""
+    if isinstance(x, _Joined):
+        return np.concatenate([f.result() for f in x.parts], axis=x.axis)
+    return np.asarray(x)
+
+
+_POOL: list = []
+
+
+def _pool() -> ThreadPoolExecutor:
+    """The two worker threads of `_halves`, started when first needed (shared by every Predictor)."""
+    if not _POOL:
+        _POOL.append(ThreadPoolExecutor(max_workers=2, thread_name_prefix="sfmnn-predict"))
+    return _POOL[0]
 
 
 def _lag_bucket(lag: np.ndarray, status: np.ndarray, dt: float) -> int:
