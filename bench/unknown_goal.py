@@ -25,7 +25,6 @@ from predict import machine  # noqa: E402
 
 from sfmnn.data.simulate import SimConfig, simulate  # noqa: E402
 from sfmnn.predict.dynamics_kernel import rollout_paths  # noqa: E402
-from sfmnn.predict.histories import prepare  # noqa: E402
 from sfmnn.predict.predictor import Predictor  # noqa: E402
 from sfmnn.world.scenes import make_scene  # noqa: E402
 
@@ -58,7 +57,7 @@ def scene_scores(name: str, runs: int, net1: Predictor, net2: Predictor) -> dict
             order = np.random.default_rng(seed).permutation(len(scene.goal_points))
             scores["goal given first"].append(ade(net2.predict(obs, dt=0.1, walls=scene.walls,
                                                                goals=scene.goal_points[order]).goal_paths[0, 0]))
-        hist = prepare(obs, 0.1, None, net2.dt, 0, net2.max_gap, net2.still_speed, net2.tracking_noise)
+        hist = net2.histories(obs, dt=0.1)
         window = np.zeros((8, 10, 2), np.float32)
         window[0] = hist.window[0]
         off = np.zeros((8, 2), np.float32)

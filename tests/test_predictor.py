@@ -550,9 +550,14 @@ def test_big_batches_run_in_halves_with_the_same_answer(monkeypatch):
     k = np.arange(8)[None, :, None] * 0.4
     walkers = rng.uniform(-5, 5, (600, 1, 2)) + k * rng.uniform(-1.5, 1.5, (600, 1, 2)) + rng.normal(0, 0.02, (600, 8, 2))
     goals = np.array([[12.0, 0.0], [0.0, 12.0], [-12.0, 0.0]])
+    joined = []
+    real_result = predictor_module._result
+    monkeypatch.setattr(predictor_module, "_result", lambda x: joined.append(isinstance(x, predictor_module._Joined)) or real_result(x))
     for kind, g in (("net1", None), ("net2", goals)):
         p = Predictor(hand_model(kind))
+        joined.clear()
         split = p.predict(walkers, dt=0.4, goals=g)
+        assert joined and all(joined)  # the rollout (and the goal filter) really ran in halves
         monkeypatch.setattr(predictor_module, "SPLIT", 10**9)
         whole = p.predict(walkers, dt=0.4, goals=g)
         monkeypatch.setattr(predictor_module, "SPLIT", 512)

@@ -22,7 +22,6 @@ import numpy as np
 from jax.scipy.optimize import minimize
 
 from sfmnn.data.eth_ucy import FUTURE_STEPS, SCENES, Protocol, Windows, scene_windows, step_seconds
-from sfmnn.predict.histories import prepare
 from sfmnn.predict.predictor import Predictor
 from sfmnn.predict.uncertainty import MotionNoise, ellipse_radius, headings, mahalanobis_squared, sds, state_variance
 
@@ -57,7 +56,7 @@ class WindowErrors:
 def window_errors(predictor: Predictor, w: Windows, dt: float) -> WindowErrors:
     """`WindowErrors` of the predictor on benchmark windows w sampled every dt s."""
     pred = predictor.predict(w.observed, dt=dt, horizon=FUTURE_STEPS * dt, step=dt)
-    hist = prepare(w.observed, dt, None, predictor.dt, 0, predictor.max_gap, predictor.still_speed, predictor.tracking_noise)
+    hist = predictor.histories(w.observed, dt=dt)
     u = headings(pred.positions, hist.origin, hist.velocity)  # (N, 12, 2)
     e = np.where(w.mask[..., None], w.future - pred.positions, 0.0)
     along = np.einsum("nkc,nkc->nk", e, u)
@@ -85,9 +84,9 @@ def fit_motion_noise(errors: WindowErrors, components: int = COMPONENTS, start: 
     def nll(x):
         theta = [jnp.exp(x[0]), x[1], x[2], jnp.exp(x[3]), x[4], x[5]]
         sa, sc = sds(theta, arr["ahead"][None], arr["speed"][:, None])
-        va, vc = arr["state_var"] + sa * sa, arr["state_var"] + sc * sc
-        r2 = arr["along"] ** 2 / va + arr["across"] ** 2 / vc
-        return jnp.sum(m * 0.5 * (jnp.log(va) + jnp.log(vc) + r2)) / count
+        r2 = mahalanobis_squared(arr["along"], arr["across"], arr["state_var"], sa, sc)
+        log_det = jnp.log(arr["state_var"] + sa * sa) + jnp.log(arr["state_var"] + sc * sc)  # in the heading's frame
+        return jnp.sum(m * 0.5 * (log_det + r2)) / count
 
     s = start.as_list()
     x0 = jnp.asarray([np.log(max(s[0], 1e-3)), s[1], s[2], np.log(max(s[3], 1e-3)), s[4], s[5]], jnp.float32)

@@ -5,9 +5,9 @@ its own last sample, estimates its position and velocity there from the whole hi
 Kalman filter of sfmnn.predict.state_estimate, and builds the network's window from that state (the
 last 10 points of the 0.1 s grid on the straight line through the estimate, so tracker noise does
 not reach the network's direction and speed). The goal filter's longer grid is the samples linearly
-resampled onto the same 0.1 s grid. Both are relative to the estimated position (the origin). Then each pedestrian gets its status. The
-rules, in the order they are checked, and what each status predicts: sfmnn.predict.predictor's docstring
-(the one place they are written down). Bad input raises InputError with one line naming what was wrong.
+resampled onto the same 0.1 s grid. Both are relative to the estimated position (the origin). Then
+each pedestrian gets its status. The rules, in the order they are checked, and what each status
+predicts: sfmnn.predict.predictor's docstring (the one place they are written down). Bad input raises InputError with one line naming what was wrong.
 """
 
 import math
@@ -124,7 +124,7 @@ def _finish(origin, velocity, grid, cov, lag, padded, count, t0, model_dt, max_g
     (the window: the last 10 points of the 0.1 s grid on the line through the estimated state)."""
     n = origin.shape[0]
     window = _offsets(model_dt)[None, :, None] * velocity[:, None]
-    speed = np.hypot(*(window[:, 0] - window[:, -1]).T) / ((WINDOW - 1) * model_dt)
+    speed = np.hypot(*velocity.T)
     status = np.full(n, OK, np.int8)
     status[padded] = PADDED
     status[speed < still_speed] = STILL_

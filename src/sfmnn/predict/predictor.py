@@ -55,6 +55,7 @@ Measured: bench/predict.py, docs/benchmarks.md.
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 import os
@@ -272,7 +273,7 @@ class Predictor:
         if self.kind == "net2" and goals is None:
             _fail("a net2 model needs candidate goals (goals=(K, 2) points in m); for motion alone use net1")
         grid_len = self.goal_steps if goals is not None else 0
-        hist = prepare(positions, dt, times, self.dt, grid_len, self.max_gap, self.still_speed, self.tracking_noise)
+        hist = self.histories(positions, dt=dt, times=times, grid_len=grid_len)
         n = hist.origin.shape[0]
         g = _check_goals(goals, n)
         times_out = np.round(step * np.arange(1, H + 1), 9)
@@ -302,14 +303,18 @@ class Predictor:
         paths = flat.reshape(H, 2, n, m).transpose(2, 3, 0, 1)  # (N, M, H, 2), a view
         unknown = (hist.status < STILL_) & (np.ptp(probs, axis=1) < UNINFORMATIVE)
         if unknown.any():  # no goal preferred: the motion model's path, not the path of whichever goal came first
-            motion = self._motion
-            alone = rollout_paths(motion.spec, motion._params, self._padded_window(hist, b), None, None, None, None,
-                                  motion._scale, motion._dt, steps + lag_steps, 1)
-            best[:, :, unknown] = self._positions(np.asarray(alone), hist, 1, H, step, every)[:, :, unknown]
+            alone = self._motion._launch(hist, None, None, b, steps + lag_steps)
+            best[:, :, unknown] = self._positions(_result(alone), hist, 1, H, step, every)[:, :, unknown]
             status = status.astype(f"<U{len(GOAL_UNKNOWN)}")
             status[unknown] = GOAL_UNKNOWN
         return Prediction(best.transpose(2, 0, 1), times_out, hist.t0, status, paths, probs, noise,
                           lambda: (_covariance(best, hist, times_out, noise), _covariance(flat, hist, times_out, noise, m).reshape(n, m, H, 2, 2)))
+
+    def histories(self, positions, *, dt: float | None = None, times=None, grid_len: int = 0) -> PreparedHistories:
+        """The histories as `predict` prepares them (sfmnn.predict.histories.prepare with this
+        predictor's rules and tracking noise): the state estimate, window and status of each; grid_len:
+        steps of the goal filter's 0.1 s grid (0: none)."""
+        return prepare(positions, dt, times, self.dt, grid_len, self.max_gap, self.still_speed, self.tracking_noise)
 
     def warmup(self, n: int, *, goals: int = 0, walls=None, horizon: float = 4.8, step: float = 0.1,
                history: int = 10, dt: float | None = None) -> None:
@@ -508,14 +513,10 @@ def _result(x) -> np.ndarray:
     return np.asarray(x)
 
 
-_POOL: list = []
-
-
+@functools.cache
 def _pool() -> ThreadPoolExecutor:
     """The two worker threads of `_halves`, started when first needed (shared by every Predictor)."""
-    if not _POOL:
-        _POOL.append(ThreadPoolExecutor(max_workers=2, thread_name_prefix="sfmnn-predict"))
-    return _POOL[0]
+    return ThreadPoolExecutor(max_workers=2, thread_name_prefix="sfmnn-predict")
 
 
 def _lag_bucket(lag: np.ndarray, status: np.ndarray, dt: float) -> int:

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sfmnn.errors import InputError
+from sfmnn.predict.state_estimate import predict_covariance
 
 SPEED_FLOOR = 0.1  # m/s: keeps the speed law finite for a walker who stands
 LAW = tuple(f"{d}_{p}" for d in ("along", "across") for p in ("scale", "time_power", "speed_power"))  # the power law's fields
@@ -110,8 +111,9 @@ def sds(noise, h, speed):
 
 
 def state_variance(state_cov, h):
-    """The filter's position variance per axis carried h s ahead: pp + 2 h pv + h^2 vv (m^2; broadcast)."""
-    return state_cov[..., 0] + 2 * h * state_cov[..., 1] + h * h * state_cov[..., 2]
+    """The filter's position variance per axis carried h s ahead without process noise (the filter's
+    own prediction step): pp + 2 h pv + h^2 vv (m^2; broadcast)."""
+    return predict_covariance(state_cov[..., 0], state_cov[..., 1], state_cov[..., 2], h, (0.0, 0.0, 0.0))[0]
 
 
 def mahalanobis_squared(along, across, state_var, sd_along, sd_across):
@@ -124,20 +126,19 @@ def headings(positions: np.ndarray, origin: np.ndarray, velocity: np.ndarray) ->
     """Unit heading (N, H, 2) of each path at each time: the direction of its last step (positions
     (N, H, 2) m, starting from origin (N, 2)); where a path does not move, the estimated velocity's
     (N, 2) direction (x if it is 0). A view of `covariance_components`' layout."""
-    flat = np.ascontiguousarray(np.transpose(positions, (1, 2, 0)))
-    return _headings(flat, np.ascontiguousarray(origin.T), np.ascontiguousarray(velocity.T)).transpose(2, 0, 1)
+    flat, v = np.ascontiguousarray(np.transpose(positions, (1, 2, 0))), np.ascontiguousarray(velocity.T)
+    return _headings(flat, np.ascontiguousarray(origin.T), v, np.hypot(v[0], v[1])).transpose(2, 0, 1)
 
 
-def _headings(flat: np.ndarray, origin: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-    """`headings` in component form: flat (H, 2, C), origin and velocity (2, C) -> (H, 2, C)."""
-    speed = np.hypot(velocity[0], velocity[1])
+def _headings(flat: np.ndarray, origin: np.ndarray, velocity: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """`headings` in component form: flat (H, 2, C), origin and velocity (2, C), speed (C,) -> (H, 2, C)."""
     u0 = np.where(speed > 1e-9, velocity / np.maximum(speed, 1e-12), np.array([[1.0], [0.0]]))
     steps = np.empty_like(flat)
     steps[0] = flat[0] - origin
     np.subtract(flat[1:], flat[:-1], out=steps[1:])
     steps += 1e-6 * u0  # a step of 1 um along the first heading: a path that does not move keeps it
     sx, sy = steps[:, 0], steps[:, 1]
-    steps /= np.sqrt(sx * sx + sy * sy)[:, None]  # not np.hypot: 20x slower here, and steps are far from overflow
+    steps /= np.sqrt(sx * sx + sy * sy)[:, None]  # not np.hypot: much slower here (docs/benchmarks.md); no overflow at metres
     return steps
 
 
@@ -147,9 +148,10 @@ def covariance_components(flat: np.ndarray, origin: np.ndarray, velocity: np.nda
     loops): flat (H, 2, C) m positions, origin (2, C) m and velocity (2, C) m/s the estimated state,
     state_cov (3, C) the filter's (pp, pv, vv), ahead (H, 1) or (H, C) s after each one's last sample.
     Returns (H, 2, 2, C) m^2; `position_covariance` is the same in the (C, H, 2, 2) shapes."""
-    u = _headings(flat, origin, velocity)
+    speed = np.hypot(velocity[0], velocity[1])
+    u = _headings(flat, origin, velocity, speed)
     ux, uy = u[:, 0], u[:, 1]  # (H, C)
-    sa, sc = sds(noise, ahead, np.hypot(velocity[0], velocity[1]))  # the powers on (H, 1) when ahead is shared
+    sa, sc = sds(noise, ahead, speed)  # the powers on (H, 1) when ahead is shared
     va, vc = sa * sa, sc * sc
     var = state_variance(state_cov.T, ahead)  # (H, C)
     f = noise.variance_factor
