@@ -10,6 +10,7 @@ each pedestrian gets its status. The rules, in the order they are checked, and w
 predicts: sfmnn.predict.predictor's docstring (the one place they are written down). Bad input raises InputError with one line naming what was wrong.
 """
 
+import functools
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -85,7 +86,8 @@ def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float
         _fail(f"positions must be finite (NaN marks a missing sample), found inf at pedestrian {i}, sample {j}")
     ts, shared = _sample_times(n, t, dt, times, model_dt)
     g = max(WINDOW, grid_len)
-    if finite and shared and n and t and (t < 2 or (np.diff(ts) > 0).all()) and np.isfinite(ts).all():
+    increasing = times is None or ((t < 2 or (np.diff(ts) > 0).all()) and np.isfinite(ts).all())  # dt: always
+    if finite and shared and n and t and increasing:
         return _prepare_regular(pos, ts, model_dt, g, grid_len > 0, max_gap, still_speed, noise)
     valid = ~np.isnan(pos).any(axis=-1) & ~np.isnan(ts)
     # sort by time, invalid samples last; of equal time stamps keep the one given last
@@ -114,17 +116,20 @@ def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float
                    t0, model_dt, max_gap, still_speed)
 
 
+@functools.cache
 def _offsets(model_dt: float) -> np.ndarray:
-    """The window's times relative to its last sample, (10,) s: -0.9 .. 0 at 0.1 s."""
-    return (np.arange(WINDOW) - (WINDOW - 1)) * model_dt
+    """The window's times relative to its last sample, (10, 1) s: -0.9 .. 0 at 0.1 s (read-only)."""
+    offsets = ((np.arange(WINDOW) - (WINDOW - 1)) * model_dt)[:, None]
+    offsets.flags.writeable = False
+    return offsets
 
 
 def _finish(origin, velocity, grid, cov, lag, padded, count, t0, model_dt, max_gap, still_speed) -> PreparedHistories:
     """Each pedestrian's rule (sfmnn.predict.predictor's docstring), and the arrays for the network
     (the window: the last 10 points of the 0.1 s grid on the line through the estimated state)."""
     n = origin.shape[0]
-    window = _offsets(model_dt)[None, :, None] * velocity[:, None]
-    speed = np.hypot(*velocity.T)
+    window = _offsets(model_dt)[None] * velocity[:, None]
+    speed = np.sqrt(velocity[:, 0] ** 2 + velocity[:, 1] ** 2)  # np.hypot is several times slower
     status = np.full(n, OK, np.int8)
     status[padded] = PADDED
     status[speed < still_speed] = STILL_
@@ -184,7 +189,9 @@ def _prepare_regular(pos, ts, model_dt, g, need_grid, max_gap, still_speed, nois
     rel = (pos - last[:, None]).transpose(1, 0, 2).reshape(t, 2 * n)  # one GEMM for all rows
     origin = last + (wp @ rel).reshape(n, 2)
     velocity = (wv @ rel).reshape(n, 2)
-    grid = (Mg @ rel).reshape(g, n, 2) if need_grid else None
+    # einsum, not @: a product this size starts OpenBLAS's worker threads, which then spin for a
+    # while and take a core from the compiled rollout (docs/benchmarks.md)
+    grid = np.einsum("gt,tk->gk", Mg, rel).reshape(g, n, 2) if need_grid else None
     count = np.full(n, t)
     return _finish(origin, velocity, grid, np.broadcast_to(cov, (n, 3)), np.zeros(n), np.full(n, padded and t > 1),
                    count, float(ts[-1]), model_dt, max_gap, still_speed)

@@ -264,7 +264,8 @@ class Predictor:
         horizon, step: s; predictions at t0 + step, .., t0 + H step, H = floor(horizon / step).
         Returns a Prediction; see the module docstring for the rules that answer each pedestrian.
         """
-        H, steps, every = self._times(horizon, step)
+        H, steps, every, times_out = self._times(horizon, step)
+        times_out = times_out.copy()  # the Prediction's own
         walls = _check_walls(walls)
         if self.kind == "net1" and walls is not None:
             _fail("net1 predicts from motion alone and has no wall input: pass walls=None or use a net2 model")
@@ -276,7 +277,6 @@ class Predictor:
         hist = self.histories(positions, dt=dt, times=times, grid_len=grid_len)
         n = hist.origin.shape[0]
         g = _check_goals(goals, n)
-        times_out = np.round(step * np.arange(1, H + 1), 9)
         if n == 0:
             k = 0 if g is None else g.shape[1]
             empty = np.zeros((0, H, 2))
@@ -290,7 +290,7 @@ class Predictor:
         mu = None if g is None else self._goal_probabilities(hist, goal, b, scene)
         m = 1 if g is None else g.shape[1]
         flat = self._positions(_result(launched), hist, m, H, step, every)  # (H, 2, N * M)
-        status = np.asarray(STATUS)[hist.status]
+        status = _STATUS_NAMES[hist.status]
         noise = self.motion_noise  # as it is now: the covariances are computed when first read
         if g is None:
             return Prediction(flat.transpose(2, 0, 1), times_out, hist.t0, status, motion_noise=noise,
@@ -328,19 +328,17 @@ class Predictor:
 
     # -- internals ------------------------------------------------------------------------------
 
-    def _times(self, horizon, step) -> tuple[int, int, int]:
+    def _times(self, horizon, step) -> tuple[int, int, int, np.ndarray]:
+        """(H predicted times, rollout steps, rollout steps per predicted step (0: interpolate),
+        the times (H,) s after t0, read-only) for horizon and step in s."""
         for name, value in (("horizon", horizon), ("step", step)):
             if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
                 _fail(f"{name} must be a finite number > 0 s, got {value!r}")
         if horizon > MAX_HORIZON:
             _fail(f"horizon must be at most {MAX_HORIZON} s, got {horizon}")
-        H = int(math.floor(horizon / step + 1e-6))
-        if H < 1:
+        if math.floor(horizon / step + 1e-6) < 1:
             _fail(f"step {step} s is longer than the horizon {horizon} s")
-        steps = int(math.ceil(H * step / self.dt - 1e-6))
-        ratio = step / self.dt
-        every = int(round(ratio)) if abs(ratio - round(ratio)) < 1e-6 else 0  # 0: interpolate
-        return H, steps, every
+        return _time_grid(float(horizon), float(step), self.dt)
 
     def _scene(self, walls: np.ndarray | None):
         """(origin o of the navigator's frame (2,) float64, Navigator) for walls, cached."""
@@ -378,13 +376,14 @@ class Predictor:
         prediction times, shifted to the origins, the standing ones held there."""
         n = hist.origin.shape[0]
         out = out[:, :, : n * m]  # (S, 2, C): column c = pedestrian c // m, mode c % m
-        if every and not (hist.lag[hist.status < STILL_] > 1e-9).any():  # the common case
+        late = hist.lag > 1e-9
+        if every and not (late.any() and late[hist.status < STILL_].any()):  # the common case: nobody predicted is late
             rel = out[every - 1 :: every][:H]
         else:
             rel = _read_out(out, np.repeat(hist.lag, m), self.dt, step, H)
-        origin = np.repeat(hist.origin.T, m, axis=1)  # (2, C) float64
+        origin = hist.origin.T if m == 1 else np.repeat(hist.origin.T, m, axis=1)  # (2, C) float64
         flat = np.add(rel, origin[None])  # (H, 2, C) float64: one pass, long inner loops
-        hold = np.repeat(hist.status >= STILL_, m)
+        hold = hist.status >= STILL_ if m == 1 else np.repeat(hist.status >= STILL_, m)
         if hold.any():
             flat[:, :, hold] = origin[None, :, hold]  # the empty ones' origin is 0
         return flat
@@ -521,11 +520,25 @@ def _pool() -> ThreadPoolExecutor:
 
 def _lag_bucket(lag: np.ndarray, status: np.ndarray, dt: float) -> int:
     """Extra rollout steps that cover the largest lag of a predicted pedestrian (power of two)."""
+    if not lag.any():  # the common case: everyone seen at t0
+        return 0
     live = status < STILL_
     if not live.any():
         return 0
     need = int(math.ceil(float(lag[live].max()) / dt - 1e-6))
     return 0 if need <= 0 else 1 << (need - 1).bit_length()
+
+
+@functools.lru_cache(maxsize=64)
+def _time_grid(horizon: float, step: float, model_dt: float) -> tuple[int, int, int, np.ndarray]:
+    """Predictor._times' answer for checked horizon and step (s), at the model's step model_dt."""
+    H = int(math.floor(horizon / step + 1e-6))
+    steps = int(math.ceil(H * step / model_dt - 1e-6))
+    ratio = step / model_dt
+    every = int(round(ratio)) if abs(ratio - round(ratio)) < 1e-6 else 0  # 0: interpolate
+    times = np.round(step * np.arange(1, H + 1), 9)
+    times.flags.writeable = False  # shared by every Prediction of this grid
+    return H, steps, every, times
 
 
 def _read_out(rel: np.ndarray, lag: np.ndarray, dt: float, step: float, H: int) -> np.ndarray:
@@ -561,5 +574,6 @@ def pretrained_path(name: str) -> Path:
 
 
 STATUSES = STATUS + (GOAL_UNKNOWN,)  # every status a Prediction can carry
+_STATUS_NAMES = np.asarray(STATUS)  # status code -> name
 
 __all__ = ["GOAL_UNKNOWN", "Prediction", "Predictor", "STATUS", "STATUSES", "pretrained_names", "pretrained_path"]
