@@ -102,7 +102,7 @@ def test_evaluate_command_json_and_files(tmp_path, capsys):
     model = tmp_path / "tiny.safetensors"
     save_model(model, build("net1-paper", epochs=2))
     code = main(["evaluate", "eth-ucy", "--data-dir", str(DATA), "--model", str(model), "--learned", "none",
-                 "--out", str(tmp_path / "table"), "--json", "--protocol", "sgan"])
+                 "--no-modes", "--out", str(tmp_path / "table"), "--json", "--protocol", "sgan"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and out["protocol"] == "sgan"
     assert set(out["scenes"]) == {"eth", "hotel", "univ", "zara1", "zara2"}

@@ -82,13 +82,51 @@ def cmd_plot(args) -> None:
     _emit(args, {"path": str(args.out), "runs": min(args.runs, dataset.sims)}, f"wrote {args.out}")
 
 
+def cmd_train_modes(args) -> None:
+    from sfmnn.data.download import resolve_data_dir
+    from sfmnn.experiments.benchmark import check_eth_ucy
+    from sfmnn.experiments.mode_methods import eth_ucy_mode_windows
+    from sfmnn.files import check_writable
+    from sfmnn.learn.modes import ModeSpec, readout, save_modes
+    from sfmnn.learn.train_modes import ModeFitConfig, fit_modes
+    from sfmnn.predict.state_estimate import TrackingNoise
+
+    if args.data is not None:
+        raise InputError("train modes reads ETH/UCY-style folders: pass --data-dir DIR, not --data")
+    spec = ModeSpec(args.modes, standing=args.standing)
+    cfg = ModeFitConfig(seed=args.seed, **({} if args.epochs is None else {"epochs": args.epochs}))
+    check_writable(args.out)
+    data_dir = resolve_data_dir(args.data_dir)
+    scenes = None if args.fold == "all" else (args.fold,)  # None: all five, each file once
+    check_eth_ucy(data_dir, args.protocol, **({} if scenes is None else {"scenes": scenes}), splits=("train", "val"))
+    train, val = (eth_ucy_mode_windows(data_dir, args.fold, split, args.protocol, TrackingNoise()) for split in ("train", "val"))
+    update, close = _progress(args, cfg.epochs, f"train {args.modes} modes", unit="epoch")
+    start = time.perf_counter()
+    try:
+        model = fit_modes(spec, train, val, cfg, progress=lambda *report: update(1))
+    finally:
+        close()
+    save_modes(args.out, model)
+    rows = readout(spec, model.params)
+    summary = {"path": str(args.out), "modes": args.modes, "fold": args.fold, "protocol": args.protocol,
+               "seconds": time.perf_counter() - start, "metrics": model.metrics, "readout": rows}
+    _emit(args, summary, f"wrote {args.out}: {_plural(args.modes, 'mode')} trained on "
+                         f"{'all five scenes' if args.fold == 'all' else 'the scenes other than ' + args.fold} "
+                         f"({model.metrics['train_windows']} windows), validation best-of-{args.modes} ADE "
+                         f"{model.metrics['val_ade']:.3f} m, FDE {model.metrics['val_fde']:.3f} m, {summary['seconds']:.1f} s")
+
+
 def cmd_train(args) -> None:
     from sfmnn.files import check_writable
     from sfmnn.learn.model import save_model
     from sfmnn.learn.train import checkpoint_epoch, train
     from sfmnn.learn.train_config import TrainConfig
 
-    cfg = TrainConfig(net=args.net, wall_form=args.wall_form, epochs=args.epochs, batch=args.batch, lr=args.lr,
+    if args.net == "modes":
+        return cmd_train_modes(args)
+    if args.data is None:
+        raise InputError(f"train {args.net} needs --data FILE (a dataset from sfmnn simulate)")
+    cfg = TrainConfig(net=args.net, wall_form=args.wall_form, epochs=300 if args.epochs is None else args.epochs, batch=args.batch, lr=args.lr,
                       seed=args.seed, target=args.target, noise=args.noise)
     check_writable(args.out)
     checkpoint = args.checkpoint or args.out.with_name(args.out.name + ".checkpoint")
@@ -149,10 +187,32 @@ def _plural(n: int, word: str) -> str:
     return f"{n} {word}" + ("" if n == 1 else "s")
 
 
+def _modes_text(path: Path, model) -> str:
+    from sfmnn.learn.modes import readout
+
+    rows = readout(model.spec, model.params)
+    speed = model.params["speed"]
+    lines = [f"{path.name}: a mode model of {_plural(model.spec.modes, 'mode')} (sfmnn.learn.modes), most probable first",
+             f"desired speed g(s) = max({speed[0]:.3f} m/s + {speed[1]:.3f} s, 0) at observed speed s, times each mode's factor"]
+    for r in rows:
+        what = "stands (v_d = 0)" if r["standing"] else f"turns {r['turn_deg']:+.1f} deg, v_d {r['desired_speed_at_1_m_s']:.2f} m/s at 1 m/s"
+        lines.append(f"  mode {r['mode']:2d}: {what}, tau {r['tau_s']:.2f} s, prior {r['prior']:.3f}")
+    return "\n".join(lines)
+
+
 def cmd_inspect(args) -> None:
+    from sfmnn.files import file_kind
     from sfmnn.learn.model import describe
 
-    info = describe(_model_file(args.model))
+    path = _model_file(args.model)
+    if file_kind(path) == "modes":
+        from sfmnn.learn.modes import load_modes, readout
+
+        model = load_modes(path)
+        _emit(args, {"kind": "modes", "modes": readout(model.spec, model.params), "metrics": model.metrics,
+                     "trained_on": model.trained_on}, _modes_text(path, model))
+        return
+    info = describe(path)
     flat = {k: info["readout"].get(k) for k in ("v_d", "tau", "inv_tau", "A", "B")} | info
     _emit(args, flat, _readout_text(info))
 
@@ -188,8 +248,9 @@ def cmd_plot_forces(args) -> None:
 
 def cmd_evaluate(args) -> None:
     from sfmnn.data.download import resolve_data_dir
-    from sfmnn.experiments.benchmark import PAPER_TABLE, evaluate_eth_ucy, markdown_table, write_tables
+    from sfmnn.experiments.benchmark import PAPER_TABLE, check_eth_ucy, evaluate_eth_ucy, markdown_table, write_tables
     from sfmnn.experiments.learned_baselines import FitConfig
+    from sfmnn.experiments.mode_methods import ModeTableConfig, mode_methods
     from sfmnn.experiments.table_methods import LEARNED, TableConfig, table_methods
     from sfmnn.learn.model import load_model
     from sfmnn.learn.recipes import build
@@ -199,15 +260,18 @@ def cmd_evaluate(args) -> None:
     learned = () if args.learned == "none" else tuple(x for x in args.learned.split(",") if x)
     cfg = TableConfig(learned=tuple(LEARNED) if args.learned == "both" else learned, fit=FitConfig(epochs=args.baseline_epochs))
     say = None if args.quiet or args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    if args.model or args.paper_model:
-        models = {f"SFM-NN {path.stem}": Predictor(load_model(path, expect="net1")) for path in args.model or ()}
-        models |= {f"SFM-NN {path.stem} (paper input)": load_model(path, expect="net1") for path in args.paper_model or ()}
-    else:  # the paper's column from its input, ours through the Predictor
+    models = {f"SFM-NN {path.stem}": Predictor(load_model(path, expect="net1")) for path in args.model or ()}
+    models |= {f"SFM-NN {path.stem} (paper input)": load_model(path, expect="net1") for path in args.paper_model or ()}
+    # every data file read and every split the table needs checked before anything trains
+    check_eth_ucy(data_dir, args.protocol, splits=("test", "train", "val") if ("loo" in cfg.learned or args.modes) else ("test",))
+    if not models:  # the paper's column from its input, ours through the Predictor
         if say:
             say("training SFM-NN paper (recipe net1-paper) and SFM-NN default (recipe net1)")
         models = {"SFM-NN paper": build("net1-paper"), "SFM-NN default": Predictor(build("net1"))}
     cache = args.cache or (args.out / "models" if args.out else None)
     methods = table_methods(data_dir, models, cfg, cache=cache, log=say)
+    if args.modes:
+        methods |= mode_methods(data_dir, args.protocol, ModeTableConfig(), cache=cache, log=say)
     result = evaluate_eth_ucy(data_dir, methods, protocol=args.protocol, eth_true_time=args.eth_true_time)
     if args.out:
         write_tables(result, args.out)
@@ -369,10 +433,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=_positive_int, default=60, help="trajectories to draw (default 60)")
 
     p = command("train", cmd_train, "train Net1 or Net2 on a simulated dataset (the paper's protocol by default)")
-    p.add_argument("net", choices=["net1", "net2"], help="net1 (open space) or net2 (with walls and a given goal)")
-    p.add_argument("--data", type=Path, required=True, help="dataset file from sfmnn simulate")
+    p.add_argument("net", choices=["net1", "net2", "modes"],
+                   help="net1 (open space), net2 (with walls and a given goal), or modes (K modes, on ETH/UCY-style folders)")
+    p.add_argument("--data", type=Path, help="dataset file from sfmnn simulate (net1, net2)")
+    p.add_argument("--data-dir", help="modes: ETH/UCY folder (layout <scene>/<split>/*.txt; default: $SFMNN_DATA_DIR)")
+    p.add_argument("--modes", type=_positive_int, default=3, help="modes: how many (default 3)")
+    p.add_argument("--standing", action="store_true", help="modes: the last mode stands (v_d = 0)")
+    p.add_argument("--fold", choices=["all", "eth", "hotel", "univ", "zara1", "zara2"], default="all",
+                   help="modes: all five scenes (default), or leave this scene out (its test split is not read)")
+    p.add_argument("--protocol", choices=["schoeller", "sgan"], default="schoeller", help="modes: benchmark windows (default schoeller)")
     p.add_argument("--out", type=Path, required=True, help="output model file (.safetensors)")
-    p.add_argument("--epochs", type=_positive_int, default=300, help="passes over the training samples (default 300)")
+    p.add_argument("--epochs", type=_positive_int, help="passes over the training samples (default 300; modes: at most 40)")
     p.add_argument("--batch", type=_positive_int, default=128, help="samples per Adam step (default 128)")
     p.add_argument("--lr", type=float, default=0.005, help="Adam learning rate (default 0.005)")
     p.add_argument("--seed", type=int, default=0, help="initial weights and shuffling (default 0)")
@@ -408,6 +479,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="write table_<protocol>.md and .csv here (trained baselines go to OUT/models)")
     p.add_argument("--cache", type=Path, help="folder for trained FF/LSTM baselines (default OUT/models)")
     p.add_argument("--baseline-epochs", type=_positive_int, default=60, help="most epochs of FF/LSTM training (default 60)")
+    p.add_argument("--no-modes", dest="modes", action="store_false",
+                   help="leave out the mode columns (SFM-NN real, SFM-NN modes@3/@20, CV-S@3/@20)")
 
     p = command("calibrate", cmd_calibrate, "fit the covariance's walker deviation on ETH/UCY and measure its coverage, leave-one-out")
     p.add_argument("benchmark", choices=["eth-ucy"], help="which benchmark")

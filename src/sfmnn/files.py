@@ -109,13 +109,9 @@ def save(path, tensors: dict[str, np.ndarray], kind: str, version: int, meta: di
     return atomic_write(path, blob)
 
 
-def load(path, kind: str, version: int) -> tuple[dict[str, np.ndarray], dict]:
-    """Read an sfmnn file of `kind`, written at format `version` or earlier. Returns (tensors, meta).
-
-    Raises DataFileError naming the file for anything unexpected: not a safetensors file, truncated,
-    another kind, a newer format version, missing metadata, or tensors whose digest does not match.
-    """
-    path = Path(path)
+def _read_header(path: Path, kind: str) -> tuple[bytes, dict]:
+    """The file's bytes and its sfmnn header (a dict); DataFileError naming the file (as not a `kind`
+    file) if it cannot be read or has none."""
     try:
         blob = path.read_bytes()
     except FileNotFoundError:
@@ -132,9 +128,30 @@ def load(path, kind: str, version: int) -> tuple[dict[str, np.ndarray], dict]:
         header = json.loads(st_header["__metadata__"][HEADER_KEY])
     except (ValueError, KeyError, TypeError, UnicodeDecodeError, RecursionError):  # RecursionError: nested too deep
         raise DataFileError(path, f"not an sfmnn {kind} file (no sfmnn metadata)") from None
-    if not isinstance(header, dict) or header.get("kind") != kind:
-        found = header.get("kind") if isinstance(header, dict) else None
-        raise DataFileError(path, f"is an sfmnn {found!r} file, not a {kind}")
+    if not isinstance(header, dict):
+        raise DataFileError(path, f"is an sfmnn None file, not a {kind}")
+    return blob, header
+
+
+def file_kind(path) -> str | None:
+    """The kind written in an sfmnn file's header ("model", "modes", ...), or None if it has none
+    (unreadable, not an sfmnn file). Nothing else is checked: `load` does that."""
+    try:
+        return _read_header(Path(path), "sfmnn")[1].get("kind")
+    except DataFileError:
+        return None
+
+
+def load(path, kind: str, version: int) -> tuple[dict[str, np.ndarray], dict]:
+    """Read an sfmnn file of `kind`, written at format `version` or earlier. Returns (tensors, meta).
+
+    Raises DataFileError naming the file for anything unexpected: not a safetensors file, truncated,
+    another kind, a newer format version, missing metadata, or tensors whose digest does not match.
+    """
+    path = Path(path)
+    blob, header = _read_header(path, kind)
+    if header.get("kind") != kind:
+        raise DataFileError(path, f"is an sfmnn {header.get('kind')!r} file, not a {kind}")
     got = header.get("version")
     if not isinstance(got, int) or isinstance(got, bool) or got < 1:
         raise DataFileError(path, f"bad format version {got!r}")

@@ -213,6 +213,14 @@ def scene_windows(
     return benchmark_windows(tracks, protocol)
 
 
+def pooled_windows(data_dir: str | Path, split: str = "train", protocol: Protocol = "schoeller") -> Windows:
+    """Benchmark windows of every distinct file (by name) of one split across the five scene folders:
+    all five recordings' `split` parts once each (a file sits in the four folds that hold it)."""
+    files = {path.name: path for scene in SCENES for path in scene_files(data_dir, scene, split)}
+    tracks = [t for name in sorted(files) for t in split_tracks(read_benchmark(files[name]))]
+    return benchmark_windows(tracks, protocol)
+
+
 def step_seconds(scene: str, eth_true_time: bool = False) -> float:
     """Seconds per benchmark step: 0.4 s by convention; ETH's real 10/6 x 0.4 s if ``eth_true_time``."""
     if scene not in SCENES:

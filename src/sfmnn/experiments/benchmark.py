@@ -15,7 +15,7 @@ import numpy as np
 
 from sfmnn.data.eth_ucy import FUTURE_STEPS, SCENES, scene_windows, step_seconds
 from sfmnn.errors import InputError
-from sfmnn.experiments.metrics import ade, fde, scene_mean
+from sfmnn.experiments.metrics import ade, fde, mode_scores, scene_mean
 
 Method = Callable[[np.ndarray, float, str], np.ndarray]
 
@@ -37,16 +37,27 @@ def evaluate_eth_ucy(
 ) -> dict:
     """Score every method on every scene's test windows.
 
-    Returns {"protocol", "eth_true_time", "scenes": {scene: {method: {"ade", "fde", "n"}}},
-    "average": {method: {"ade", "fde"}}} with distances in m.
+    A method returns predictions (N, 12, 2) m, or, with K modes, (paths (N, K, 12, 2) m, probabilities
+    (N, K)): scored by sfmnn.experiments.metrics.mode_scores (ade and fde best of K, and top1_ade,
+    top1_fde, top1_accuracy, nll, ece). Returns {"protocol", "eth_true_time", "scenes": {scene: {method:
+    {"ade", "fde", "n", ...}}}, "average": {method: {"ade", "fde", ...}}} with distances in m; an
+    average is the plain mean of the scenes' values.
     """
     result = {"protocol": protocol, "eth_true_time": eth_true_time, "scenes": {}, "average": {}}
+    windows = {scene: scene_windows(data_dir, scene, "test", protocol) for scene in scenes}  # read all before predicting
     for scene in scenes:
-        w = scene_windows(data_dir, scene, "test", protocol)
+        w = windows[scene]
         dt = step_seconds(scene, eth_true_time)
         row = {}
         for name, predict in methods.items():
-            predicted = np.asarray(predict(w.observed, dt, scene))
+            answer = predict(w.observed, dt, scene)
+            if isinstance(answer, tuple):
+                paths, probs = (np.asarray(a) for a in answer)
+                if paths.shape[:1] + paths.shape[2:] != w.future.shape:
+                    raise InputError(f"method {name} returned paths of shape {paths.shape}, expected (N, K) + {w.future.shape[1:]}")
+                row[name] = mode_scores(paths, probs, w.future, w.mask) | {"n": int(len(w.observed))}
+                continue
+            predicted = np.asarray(answer)
             if predicted.shape != w.future.shape:
                 raise InputError(f"method {name} returned shape {predicted.shape}, expected {w.future.shape}")
             row[name] = {
@@ -56,10 +67,27 @@ def evaluate_eth_ucy(
             }
         result["scenes"][scene] = row
     for name in methods:
-        result["average"][name] = {
-            m: float(np.mean([result["scenes"][s][name][m] for s in scenes])) for m in ("ade", "fde")
-        }
+        keys = [k for k in result["scenes"][scenes[0]][name] if k != "n"]
+        result["average"][name] = {m: float(np.mean([result["scenes"][s][name][m] for s in scenes])) for m in keys}
     return result
+
+
+def check_eth_ucy(data_dir, protocol: str = "schoeller", scenes=SCENES, splits=("test", "train", "val")) -> dict:
+    """Read every split of every scene (checking each file) and count its benchmark windows, before
+    anything is trained. Returns {scene: {split: windows}}; InputError naming the scene and split
+    that yields none (its tracks are all shorter than a window of the protocol)."""
+    from sfmnn.data.eth_ucy import MIN_FUTURE_STEPS, OBS_STEPS
+
+    counts = {scene: {} for scene in scenes}
+    for split in splits:  # split by split: the test files, which every table reads, first
+        for scene in scenes:
+            n = len(scene_windows(data_dir, scene, split, protocol).observed)
+            if n == 0:
+                need = OBS_STEPS + MIN_FUTURE_STEPS[protocol]
+                raise InputError(f"scene {scene}, split {split}: no benchmark windows under the {protocol} protocol "
+                                 f"(every track has fewer than {need} consecutive steps)")
+            counts[scene][split] = n
+    return counts
 
 
 def sample_path(path: np.ndarray, dt_path: float, times: np.ndarray) -> np.ndarray:

@@ -116,3 +116,37 @@ def probability_weighted(
         raise InputError("probabilities must sum to 1 over the K modes of each window")
     ade_k, fde_k = _per_mode(predicted, truth, mask)
     return (probabilities * ade_k).sum(axis=1), (probabilities * fde_k).sum(axis=1)
+
+
+def mode_scores(
+    predicted: np.ndarray, probabilities: np.ndarray, truth: np.ndarray, mask: np.ndarray | None = None, bins: int = 10
+) -> dict[str, float]:
+    """A multi-mode prediction scored the ways the benchmark reports (means over the N windows):
+
+    ade, fde: best of K, each metric its own best mode (Social-GAN, Trajectron++); top1_ade, top1_fde:
+    the most probable mode alone; top1_accuracy: how often the most probable mode is the one best in
+    ADE; nll: the mean negative log probability of the mode best in ADE (log K for uniform
+    probabilities); ece: expected calibration error of the top-1 probability as a confidence that the
+    top mode is that best one, over `bins` equal-width bins (Guo et al. 2017).
+
+    predicted: (N, K, H, 2) m; probabilities: (N, K), rows summing to 1; truth (N, H, 2) m; mask (N, H).
+    """
+    probabilities = np.asarray(probabilities, dtype=float)
+    if probabilities.shape != np.shape(predicted)[:2]:
+        raise InputError(f"probabilities must have shape {np.shape(predicted)[:2]}, got {probabilities.shape}")
+    if not (np.isfinite(probabilities).all() and (probabilities >= 0).all()
+            and np.allclose(probabilities.sum(axis=1), 1.0, rtol=0.0, atol=1e-6)):
+        raise InputError("probabilities must be finite, non-negative and sum to 1 over the K modes of each window")
+    ade_k, fde_k = _per_mode(predicted, truth, mask)
+    rows = np.arange(len(ade_k))
+    top = np.argmax(probabilities, axis=1)
+    best = np.argmin(ade_k, axis=1)
+    confidence = probabilities[rows, top]
+    correct = top == best
+    which = np.minimum((confidence * bins).astype(int), bins - 1)
+    ece = sum(abs(correct[which == b].mean() - confidence[which == b].mean()) * (which == b).mean()
+              for b in range(bins) if (which == b).any())
+    return {"ade": float(ade_k.min(axis=1).mean()), "fde": float(fde_k.min(axis=1).mean()),
+            "top1_ade": float(ade_k[rows, top].mean()), "top1_fde": float(fde_k[rows, top].mean()),
+            "top1_accuracy": float(correct.mean()),
+            "nll": float(-np.log(np.maximum(probabilities[rows, best], 1e-300)).mean()), "ece": float(ece)}

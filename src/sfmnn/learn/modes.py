@@ -1,0 +1,217 @@
+"""Mode models (DESIGN 2.9): K physical hypotheses of how a walker goes on, each the Social Force
+Model's attraction with its own desired velocity and relaxation time, and their probabilities.
+
+Mode k, from the estimated position p0 and velocity v0 at the last observation (m, m/s):
+
+    v_d,k = s_k g(|v0|) R(theta_k) e(v0)       desired velocity, fixed from the start (m/s)
+    a_k(t) = (v_d,k - v(t)) / tau_k            the attraction per unit mass (m/s^2)
+
+integrated with physics' `semi_implicit_step` at 0.1 s. e(v0) is v0's direction, R(theta) a rotation
+by theta (rad, counter-clockwise), s_k a speed factor, tau_k s, and g(s) = max(speed_offset +
+speed_gain s, 0) m/s the desired speed as a function of the observed one (shared by the modes). With
+`standing`, the last mode has v_d = 0 (a walker about to stop).
+
+Probabilities: each mode is tried on the observation's own end (a back-test): rolled out from the
+state estimated `BACKTEST` steps before the last observation, its distance to the observed positions
+there (rms, m) scores it: logit_k = log prior_k - rms_k^2 / (2 sigma^2). The priors and sigma are
+fitted on held-out windows (sfmnn.learn.train_modes).
+
+Parameters (float32; names in the file): theta (K,) rad, log_speed_factor (K,), log_tau (K,) log s,
+speed (2,) = (speed_offset m/s, speed_gain), trend (2,) = (turn_gain s, speed_trend_gain s), log_prior (K,),
+prior_speed (K,) s/m, log_sigma (1,) log m, log_temperature (1,).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from sfmnn import files
+from sfmnn.errors import DataFileError, InputError
+from sfmnn.world.physics import semi_implicit_step
+
+KIND = "modes"  # the sfmnn file kind of a mode model
+VERSION = 1
+DT = 0.1  # s, the rollout's integration step
+BACKTEST = 5  # observed steps the probabilities are scored on (2 s at the benchmark's 0.4 s)
+MAX_MODES = 64
+
+
+@dataclass(frozen=True)
+class ModeSpec:
+    """How many modes, and whether the last one stands."""
+
+    modes: int = 3
+    standing: bool = False
+
+    def __post_init__(self):
+        if isinstance(self.modes, bool) or not isinstance(self.modes, int) or not 1 <= self.modes <= MAX_MODES:
+            raise InputError(f"modes must be a whole number from 1 to {MAX_MODES}, got {self.modes!r}")
+        if self.standing and self.modes < 2:
+            raise InputError("a standing mode needs at least 2 modes (the others walk)")
+
+
+def param_shapes(spec: ModeSpec) -> dict[str, tuple[int, ...]]:
+    """Name -> shape of every parameter."""
+    k = spec.modes
+    return {"theta": (k,), "log_speed_factor": (k,), "log_tau": (k,), "speed": (2,), "trend": (2,), "log_prior": (k,),
+            "prior_speed": (k,), "log_sigma": (1,), "log_temperature": (1,)}
+
+
+def init_params(spec: ModeSpec, seed: int = 0) -> dict[str, np.ndarray]:
+    """Starting values: headings spread symmetrically (wider for more modes), speed factors around 1,
+    tau 4 s, g the identity, uniform priors, sigma 0.1 m; a seeded jitter breaks ties between modes."""
+    k = spec.modes
+    walking = k - int(spec.standing)
+    spread = min(math.pi, math.radians(10.0) * (walking - 1))
+    rng = np.random.default_rng(seed)
+    theta = np.linspace(-spread, spread, walking) if walking > 1 else np.zeros(1)
+    theta = theta + rng.normal(0, 0.02, walking)
+    factor = 1.0 + rng.normal(0, 0.05, walking)
+    if spec.standing:
+        theta, factor = np.append(theta, 0.0), np.append(factor, 1.0)
+    return {"theta": theta.astype(np.float32), "log_speed_factor": np.log(factor).astype(np.float32),
+            "log_tau": np.full(k, math.log(4.0), np.float32), "speed": np.array([0.0, 1.0], np.float32),
+            "trend": np.zeros(2, np.float32),
+            "log_prior": np.zeros(k, np.float32), "prior_speed": np.zeros(k, np.float32), "log_sigma": np.full(1, math.log(0.1), np.float32),
+            "log_temperature": np.zeros(1, np.float32)}
+
+
+def desired_velocity(spec: ModeSpec, params, v0, back_v=None, back_time: float = 1.0):
+    """v_d (N, K, 2) m/s of every mode for start velocities v0 (N, 2) m/s; with back_v (N, 2), the
+    velocity back_time s earlier, the observed turn rate and speed change carry on (params "trend")."""
+    speed = jnp.sqrt(jnp.sum(v0 * v0, axis=-1) + 1e-12)  # (N,)
+    e = v0 / speed[:, None]
+    desired = params["speed"][0] + params["speed"][1] * speed  # g(|v0|), (N,)
+    theta = jnp.broadcast_to(params["theta"], (v0.shape[0], spec.modes))
+    if back_v is not None:
+        cross = back_v[:, 0] * v0[:, 1] - back_v[:, 1] * v0[:, 0]
+        dot = jnp.sum(back_v * v0, axis=-1)
+        turn_rate = jnp.arctan2(cross, dot + 1e-9) / back_time  # rad/s
+        speed_rate = (speed - jnp.sqrt(jnp.sum(back_v * back_v, axis=-1) + 1e-12)) / back_time  # m/s^2
+        theta = theta + (params["trend"][0] * turn_rate)[:, None]
+        desired = desired + params["trend"][1] * speed_rate
+    desired = jnp.maximum(desired, 0.0)
+    factor = jnp.exp(params["log_speed_factor"])
+    if spec.standing:
+        factor = factor.at[-1].set(0.0)
+    c, s = jnp.cos(theta), jnp.sin(theta)
+    ex = c * e[:, None, 0] - s * e[:, None, 1]
+    ey = s * e[:, None, 0] + c * e[:, None, 1]
+    return (desired[:, None] * factor[None])[..., None] * jnp.stack([ex, ey], axis=-1)
+
+
+def mode_paths(spec: ModeSpec, params, p0, v0, steps: int, back_v=None, back_time: float = 1.0):
+    """Positions (N, K, steps, 2) m at DT, 2 DT, .. steps DT s of every mode from start positions p0
+    and velocities v0 (N, 2) (m, m/s); back_v, back_time: `desired_velocity`'s."""
+    v_d = desired_velocity(spec, params, v0, back_v, back_time)
+    tau = jnp.exp(params["log_tau"])[None, :, None]
+    p = jnp.broadcast_to(p0[:, None], v_d.shape)
+    v = jnp.broadcast_to(v0[:, None], v_d.shape)
+
+    def step(carry, _):
+        p, v = carry
+        p, v = semi_implicit_step(p, v, (v_d - v) / tau, DT)
+        return (p, v), p
+
+    _, path = jax.lax.scan(step, (p, v), None, length=steps)
+    return jnp.moveaxis(path, 0, 2)
+
+
+def at_times(spec: ModeSpec, params, p0, v0, dt_obs: float, count: int, back_v=None):
+    """Positions (N, K, count, 2) m of every mode at dt_obs, 2 dt_obs, .. count dt_obs s from (p0, v0)
+    (N, 2): the rollout at DT read there, linearly between its steps (exactly its steps when dt_obs
+    is a multiple of DT). back_v: the velocity BACKTEST observations earlier (`desired_velocity`)."""
+    steps = max(1, math.ceil(count * dt_obs / DT - 1e-6))
+    path = mode_paths(spec, params, p0, v0, steps, back_v, BACKTEST * dt_obs)
+    u = np.clip(dt_obs * np.arange(1, count + 1) / DT - 1.0, 0.0, steps - 1)
+    left = np.minimum(np.floor(u + 1e-6).astype(int), steps - 1)
+    right = np.minimum(left + 1, steps - 1)
+    w = jnp.asarray(np.clip(u - left, 0.0, 1.0), path.dtype)[None, None, :, None]
+    return (1 - w) * path[:, :, left] + w * path[:, :, right]
+
+
+def backtest_msd(spec: ModeSpec, params, back_p, back_v, tail, tail_mask, dt_obs: float):
+    """The back-test (N, K) m^2: each mode rolled out from the state (back_p, back_v) (N, 2) estimated
+    BACKTEST observed steps before the last, its mean squared distance to the observed positions
+    there, tail (N, BACKTEST, 2) m (tail_mask (N, BACKTEST): which exist; none: 0), dt_obs s apart."""
+    path = at_times(spec, params, back_p, back_v, dt_obs, BACKTEST)
+    sq = jnp.sum((path - tail[:, None]) ** 2, axis=-1)  # (N, K, BACKTEST)
+    m = tail_mask[:, None].astype(sq.dtype)
+    return jnp.sum(sq * m, axis=-1) / jnp.maximum(jnp.sum(m, axis=-1), 1.0)
+
+
+def logits_from_backtest(params, msd, v0):
+    """Log-probabilities (N, K) (normalised) of the modes from the back-test msd (N, K) m^2 and the
+    estimated velocity v0 (N, 2) m/s: log prior_k(|v0|) - msd_k / (2 sigma^2), over the temperature."""
+    speed = jnp.sqrt(jnp.sum(v0 * v0, axis=-1) + 1e-12)[:, None]  # m/s, the estimated speed now
+    prior = params["log_prior"][None] + params["prior_speed"][None] * speed
+    logits = jax.nn.log_softmax(prior, axis=-1) - msd / (2 * jnp.exp(2 * params["log_sigma"][0]))
+    return jax.nn.log_softmax(logits * jnp.exp(-params["log_temperature"][0]), axis=-1)
+
+
+def mode_logits(spec: ModeSpec, params, v0, back_p, back_v, tail, tail_mask, dt_obs: float):
+    """Log-probabilities (N, K) of the modes (module docstring): `logits_from_backtest` of `backtest_msd`."""
+    return logits_from_backtest(params, backtest_msd(spec, params, back_p, back_v, tail, tail_mask, dt_obs), v0)
+
+
+def readout(spec: ModeSpec, params) -> list[dict]:
+    """Every mode in physical units: heading change (deg), desired speed at 1 m/s observed (m/s),
+    tau (s) and prior, most probable first; plus the speed map and sigma in each row."""
+    p = {k: np.asarray(v, np.float64) for k, v in params.items()}
+    factor = np.exp(p["log_speed_factor"])
+    if spec.standing:
+        factor[-1] = 0.0
+    prior = np.exp(p["log_prior"] - p["log_prior"].max())
+    prior /= prior.sum()
+    g1 = max(p["speed"][0] + p["speed"][1], 0.0)
+    rows = [{"mode": k, "turn_deg": float(np.degrees(p["theta"][k])) if factor[k] > 0 else 0.0,
+             "speed_factor": float(factor[k]), "desired_speed_at_1_m_s": float(factor[k] * g1),
+             "tau_s": float(np.exp(p["log_tau"][k])), "prior": float(prior[k]), "standing": bool(factor[k] == 0)}
+            for k in range(spec.modes)]
+    return sorted(rows, key=lambda r: -r["prior"])
+
+
+@dataclass(frozen=True)
+class ModeModel:
+    """A trained mode model: spec, float32 parameters, how it was trained and on what, its metrics."""
+
+    spec: ModeSpec
+    params: dict[str, np.ndarray]
+    training: dict  # the fit's settings (sfmnn.learn.train_modes.ModeFitConfig as a dict)
+    trained_on: dict  # which data
+    metrics: dict
+
+
+def save_modes(path, model: ModeModel):
+    """Write a mode model to an sfmnn file of kind "modes" (atomically)."""
+    tensors = {f"params/{k}": np.asarray(v, np.float32) for k, v in model.params.items()}
+    meta = {"modes": model.spec.modes, "standing": model.spec.standing, "training": model.training,
+            "trained_on": model.trained_on, "metrics": model.metrics}
+    return files.save(path, tensors, KIND, VERSION, meta)
+
+
+def load_modes(path) -> ModeModel:
+    """Read a mode model file; DataFileError naming the file if anything does not fit."""
+    tensors, meta = files.load(path, KIND, VERSION)
+    try:
+        spec = ModeSpec(int(meta["modes"]), bool(meta["standing"]))
+        training, trained_on, metrics = dict(meta["training"]), dict(meta["trained_on"]), dict(meta["metrics"])
+    except (KeyError, TypeError, ValueError) as exc:  # InputError is a ValueError
+        raise DataFileError(path, f"mode model metadata is incomplete or invalid ({exc})") from None
+    shapes = param_shapes(spec)
+    expected = {f"params/{k}" for k in shapes}
+    if set(tensors) != expected:
+        raise DataFileError(path, f"tensors {sorted(set(tensors) ^ expected)} do not fit a model of {spec.modes} modes")
+    params = {k: files.require(path, tensors, f"params/{k}", shape, np.float32).astype(np.float32) for k, shape in shapes.items()}
+    if not all(np.isfinite(v).all() for v in params.values()):
+        raise DataFileError(path, "mode model parameters must be finite")
+    return ModeModel(spec, params, training, trained_on, metrics)
+
+
+__all__ = ["BACKTEST", "DT", "KIND", "ModeModel", "ModeSpec", "at_times", "backtest_msd", "desired_velocity", "init_params",
+           "load_modes", "logits_from_backtest", "mode_logits", "mode_paths", "param_shapes", "readout", "save_modes"]

@@ -1,0 +1,263 @@
+"""Training a mode model (sfmnn.learn.modes) on real trajectories: the loss is on the whole open-loop
+rollout (DESIGN 2.9).
+
+1. The motion parameters (theta, speed factors, tau, the speed map) by Adam on minibatches of the
+   training windows. Each window's error for mode k is (ADE_k + FDE_k) / 2 over its scored future
+   steps; the loss is a relaxed winner-takes-all, (1 - relax) min_k + relax mean_k (plain WTA leaves
+   modes that never win where they started). The epoch with the lowest best-of-K ADE on the
+   validation windows is kept (early stopping after `patience` epochs without improvement).
+2. The probability parameters (priors and their speed slopes, sigma) with the motion fixed: Adam on
+   the validation windows, minimising the negative log probability of each window's best mode (lowest
+   ADE); then a temperature chosen with each validation recording left out in turn (`_calibrate`).
+
+Same windows and config give the same parameters bit for bit.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from functools import lru_cache
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from sfmnn.errors import InputError
+from sfmnn.learn.modes import BACKTEST, ModeModel, ModeSpec, at_times, backtest_msd, init_params, logits_from_backtest
+
+MOTION = ("theta", "log_speed_factor", "log_tau", "speed", "trend")  # fitted in stage 1
+CALIBRATION = ("log_prior", "prior_speed", "log_sigma")  # fitted in stage 2 (then "log_temperature")
+TEMPERATURES = tuple(np.round(np.geomspace(0.5, 8.0, 25), 4))  # the grid of stage 2's temperature
+_EPS = 1e-12  # m^2: keeps the distance differentiable at zero error
+
+
+@dataclass(frozen=True)
+class ModeWindows:
+    """Windows for a mode model, every position relative to the window's last observation (m).
+
+    p0, v0: (N, 2) estimated position (m) and velocity (m/s) at the last observation; future (N, H, 2)
+    the true positions every dt_obs s (NaN where not scored), mask (N, H) which are scored; back_p,
+    back_v (N, 2) the state estimated BACKTEST observed steps earlier, tail (N, BACKTEST, 2) the
+    observations after it, tail_mask (N, BACKTEST); dt_obs: s between observations (and future steps)."""
+
+    p0: np.ndarray
+    v0: np.ndarray
+    future: np.ndarray
+    mask: np.ndarray
+    back_p: np.ndarray
+    back_v: np.ndarray
+    tail: np.ndarray
+    tail_mask: np.ndarray
+    dt_obs: float
+    origin: dict  # what the windows are, for the model's record
+    group: np.ndarray | None = None  # (N,) int: the recording of each window (None: one recording)
+
+    def __post_init__(self):
+        n = len(self.p0)
+        shapes = {"p0": (n, 2), "v0": (n, 2), "back_p": (n, 2), "back_v": (n, 2), "tail": (n, BACKTEST, 2),
+                  "tail_mask": (n, BACKTEST)}
+        for name, shape in shapes.items():
+            if np.shape(getattr(self, name)) != shape:
+                raise InputError(f"mode windows: {name} must have shape {shape}, got {np.shape(getattr(self, name))}")
+        if np.ndim(self.future) != 3 or np.shape(self.future)[0] != n or np.shape(self.mask) != np.shape(self.future)[:2]:
+            raise InputError("mode windows: future must be (N, H, 2) and mask (N, H)")
+        group = np.zeros(n, int) if self.group is None else np.asarray(self.group)
+        if group.shape != (n,):
+            raise InputError(f"mode windows: group must have shape ({n},), got {group.shape}")
+        object.__setattr__(self, "group", group)
+        if not (isinstance(self.dt_obs, float) and self.dt_obs > 0):
+            raise InputError(f"mode windows: dt_obs must be a number of seconds > 0, got {self.dt_obs!r}")
+
+    def __len__(self) -> int:
+        return len(self.p0)
+
+    def arrays(self) -> tuple:
+        """float32 jax arrays: the motion's (p0, v0, back_v, future, mask), the back-test's (back_p, back_v,
+        tail, tail_mask)."""
+        a = {k: jnp.asarray(np.nan_to_num(v) if v.dtype.kind == "f" else v, jnp.float32) for k, v in vars(self).items()
+             if isinstance(v, np.ndarray) and k != "group"}
+        return (a["p0"], a["v0"], a["back_v"], a["future"], a["mask"]), (a["v0"], a["back_p"], a["back_v"], a["tail"], a["tail_mask"])
+
+
+@dataclass(frozen=True)
+class ModeFitConfig:
+    """How a mode model is trained."""
+
+    epochs: int = 40  # most passes over the training windows (stage 1)
+    patience: int = 6  # stop after this many epochs without a better validation best-of-K ADE
+    batch: int = 1024  # windows per Adam step (a last partial batch is weighted by its size)
+    lr: float = 0.02  # Adam learning rate, stage 1
+    relax: float = 0.05  # weight of the mean over modes in the relaxed winner-takes-all loss
+    anchor: float = 1.0  # weight of mode 0's own error on every window: mode 0 becomes the best single guess (0: off)
+    calibration_steps: int = 400  # full-batch Adam steps of stage 2, on the validation windows
+    calibration_lr: float = 0.05
+    seed: int = 0  # initial jitter and shuffling
+
+    def __post_init__(self):
+        for name in ("epochs", "patience", "batch", "calibration_steps", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < (0 if name == "seed" else 1):
+                raise InputError(f"{name} must be a whole number >= {0 if name == 'seed' else 1}, got {value!r}")
+        if not (self.lr > 0 and self.calibration_lr > 0 and 0 <= self.relax < 1):
+            raise InputError(f"need lr > 0, calibration_lr > 0 and 0 <= relax < 1, got {self.lr}, {self.calibration_lr}, {self.relax}")
+
+
+def mode_errors(spec: ModeSpec, params, p0, v0, back_v, future, mask, dt_obs: float):
+    """Per window and mode (ADE, FDE), m: two (N, K) arrays over the scored future steps."""
+    path = at_times(spec, params, p0, v0, dt_obs, future.shape[1], back_v)  # (N, K, H, 2)
+    h = future.shape[1]
+    dist = jnp.sqrt(jnp.sum((path - future[:, None]) ** 2, axis=-1) + _EPS) * mask[:, None]
+    ade = dist.sum(axis=-1) / jnp.maximum(mask.sum(axis=-1), 1.0)[:, None]
+    last = h - 1 - jnp.argmax(mask[:, ::-1], axis=1)  # the last scored step
+    fde = jnp.take_along_axis(dist, last[:, None, None], axis=2)[..., 0]
+    return ade, fde
+
+
+def _motion_loss(spec, relax, anchor, dt_obs, motion, fixed, p0, v0, back_v, future, mask, weight):
+    ade, fde = mode_errors(spec, motion | fixed, p0, v0, back_v, future, mask, dt_obs)
+    err = 0.5 * (ade + fde)
+    per_window = (1 - relax) * err.min(axis=1) + relax * err.mean(axis=1) + anchor * err[:, 0]
+    return jnp.sum(weight * per_window) / jnp.sum(weight)
+
+
+@lru_cache(maxsize=16)
+def _epoch_fn(spec: ModeSpec, batch: int, lr: float, relax: float, anchor: float, dt_obs: float):
+    """Compiled epoch of stage 1: shuffle with `key`, then a lax.scan of Adam steps over the batches."""
+    optimizer = optax.adam(lr)
+    grad = jax.value_and_grad(lambda m, f, *a: _motion_loss(spec, relax, anchor, dt_obs, m, f, *a))
+
+    @jax.jit
+    def epoch(motion, fixed, opt_state, key, p0, v0, back_v, future, mask):
+        n = p0.shape[0]
+        steps = -(-n // batch)
+        perm = jax.random.permutation(key, n)
+        idx = jnp.concatenate([perm, jnp.zeros(steps * batch - n, perm.dtype)]).reshape(steps, batch)
+        weight = (jnp.arange(steps * batch) < n).astype(jnp.float32).reshape(steps, batch)
+
+        def step(carry, iw):
+            motion, opt_state = carry
+            i, w = iw
+            value, g = grad(motion, fixed, p0[i], v0[i], back_v[i], future[i], mask[i], w)
+            updates, opt_state = optimizer.update(g, opt_state, motion)
+            return (optax.apply_updates(motion, updates), opt_state), value * jnp.sum(w)
+
+        (motion, opt_state), losses = jax.lax.scan(step, (motion, opt_state), (idx, weight))
+        return motion, opt_state, jnp.sum(losses) / n
+
+    return epoch, optimizer
+
+
+@lru_cache(maxsize=16)
+def _best_of_k_fn(spec: ModeSpec, dt_obs: float):
+    """Compiled (best-of-K ADE, best-of-K FDE, index of the lowest-ADE mode (N,))."""
+
+    def scores(params, p0, v0, back_v, future, mask):
+        ade, fde = mode_errors(spec, params, p0, v0, back_v, future, mask, dt_obs)
+        return ade.min(axis=1).mean(), fde.min(axis=1).mean(), jnp.argmin(ade, axis=1)
+
+    return jax.jit(scores)
+
+
+@lru_cache(maxsize=16)
+def _calibration_fn(steps: int, lr: float):
+    """Compiled stage 2: full-batch Adam on the priors and sigma, from the back-test msd (N, K) (the
+    motion is fixed, so it is computed once), weighted windows."""
+    optimizer = optax.adam(lr)
+
+    def nll(cal, fixed, weight, msd, v0, best):
+        logp = logits_from_backtest(fixed | cal, msd, v0)
+        return -jnp.sum(weight * jnp.take_along_axis(logp, best[:, None], axis=1)[:, 0]) / jnp.sum(weight)
+
+    grad = jax.value_and_grad(nll)
+
+    @jax.jit
+    def run(cal, fixed, weight, msd, v0, best):
+        def step(carry, _):
+            cal, opt_state = carry
+            value, g = grad(cal, fixed, weight, msd, v0, best)
+            updates, opt_state = optimizer.update(g, opt_state, cal)
+            return (optax.apply_updates(cal, updates), opt_state), value
+
+        (cal, _), values = jax.lax.scan(step, (cal, optimizer.init(cal)), None, length=steps)
+        return cal, values[-1]
+
+    return run
+
+
+def _calibrate(spec: ModeSpec, config: ModeFitConfig, dt_obs: float, params, inputs, winner, group):
+    """Stage 2: the priors and sigma fitted on all validation windows, then the temperature: with each
+    recording left out in turn, the others fit the priors and sigma and the left-out one is scored;
+    the temperature of TEMPERATURES with the lowest pooled negative log probability of the best mode
+    on what was left out is kept, so that the probabilities hold on a recording they were not fitted
+    on. params: the motion and the starting calibration (temperature 1); inputs: (v0, back_p, back_v,
+    tail, tail_mask). Returns (params, NLL on all validation windows, NLL held out)."""
+    run = _calibration_fn(config.calibration_steps, config.calibration_lr)
+    v0 = inputs[0]
+    msd = jax.jit(backtest_msd, static_argnums=(0, 6))(spec, params, *inputs[1:], dt_obs)
+    cal = {k: params[k] for k in CALIBRATION}
+    rest = {k: v for k, v in params.items() if k not in CALIBRATION}
+    fitted, nll = run(cal, rest, jnp.ones(winner.shape[0], jnp.float32), msd, v0, winner)
+    groups = np.unique(group)
+    if len(groups) < 2:
+        return rest | fitted, float(nll), float(nll)
+    logits = np.zeros((winner.shape[0], spec.modes))
+    for g in groups:
+        part = group == g
+        cal_g, _ = run(cal, rest, jnp.asarray(~part, jnp.float32), msd, v0, winner)
+        logits[part] = np.asarray(logits_from_backtest(rest | cal_g, msd, v0))[part]
+    best = np.asarray(winner)
+    scores = []
+    for t in TEMPERATURES:
+        z = logits / t
+        z = z - z.max(axis=1, keepdims=True)
+        scores.append(float(-np.mean(z[np.arange(len(best)), best] - np.log(np.exp(z).sum(axis=1)))))
+    t = TEMPERATURES[int(np.argmin(scores))]
+    return rest | fitted | {"log_temperature": jnp.full(1, np.log(t), jnp.float32)}, float(nll), min(scores)
+
+
+def fit_modes(spec: ModeSpec, train: ModeWindows, val: ModeWindows, config: ModeFitConfig = ModeFitConfig(),
+              progress=None) -> ModeModel:
+    """Train a mode model (module docstring). progress(epoch, train_loss, val_best_of_k_ade) after each
+    epoch of stage 1. metrics: val_ade / val_fde (best of K, m), val_nll (stage 2), best_epoch,
+    epochs_run, train_windows, val_windows, seconds."""
+    start = time.perf_counter()
+    if len(train) == 0 or len(val) == 0:
+        raise InputError(f"need training and validation windows, got {len(train)} and {len(val)}")
+    if train.dt_obs != val.dt_obs:
+        raise InputError(f"training and validation windows must have the same step, got dt_obs {train.dt_obs} and {val.dt_obs}")
+    dt_obs = train.dt_obs
+    tr, va = train.arrays(), val.arrays()
+    params = {k: jnp.asarray(v) for k, v in init_params(spec, config.seed).items()}
+    motion = {k: params[k] for k in MOTION}
+    fixed = {k: v for k, v in params.items() if k not in MOTION}
+    epoch_fn, optimizer = _epoch_fn(spec, config.batch, config.lr, config.relax, config.anchor, dt_obs)
+    scores = _best_of_k_fn(spec, dt_obs)
+    opt_state = optimizer.init(motion)
+    key = jax.random.key(config.seed)
+    best, best_ade, best_epoch, epoch = motion, np.inf, 0, 0
+    for epoch in range(1, config.epochs + 1):
+        motion, opt_state, loss = epoch_fn(motion, fixed, opt_state, jax.random.fold_in(key, epoch), *tr[0])
+        val_ade = float(scores(motion | fixed, *va[0])[0])
+        if not (np.isfinite(float(loss)) and np.isfinite(val_ade)):
+            raise InputError(f"mode training diverged at epoch {epoch} (loss {float(loss)}); lower lr")
+        if progress is not None:
+            progress(epoch, float(loss), val_ade)
+        if val_ade < best_ade:
+            best, best_ade, best_epoch = motion, val_ade, epoch
+        elif epoch - best_epoch >= config.patience:
+            break
+    val_ade, val_fde, winner = scores(best | fixed, *va[0])
+    nll, held_out_nll = 0.0, 0.0
+    if spec.modes > 1:
+        fixed, nll, held_out_nll = _calibrate(spec, config, dt_obs, best | fixed, va[1], winner, val.group)
+    params = {k: np.asarray(v, np.float32) for k, v in (best | fixed).items()}
+    metrics = {"val_ade": float(val_ade), "val_fde": float(val_fde), "val_nll": float(nll),
+               "val_held_out_nll": float(held_out_nll), "best_epoch": best_epoch,
+               "epochs_run": epoch, "train_windows": len(train), "val_windows": len(val),
+               "seconds": time.perf_counter() - start}
+    return ModeModel(spec, params, asdict(config), {"train": train.origin, "val": val.origin}, metrics)
+
+
+__all__ = ["ModeFitConfig", "ModeWindows", "fit_modes", "mode_errors"]

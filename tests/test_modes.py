@@ -1,0 +1,176 @@
+"""Mode models (sfmnn.learn.modes, train_modes) and their benchmark columns (experiments.mode_methods):
+closed forms of the dynamics, parameter recovery, reproducibility, files, the scores and the input checks."""
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from fixtures.synthetic_eth_ucy import write_eth_ucy
+
+from sfmnn.errors import DataFileError, InputError
+from sfmnn.experiments.benchmark import check_eth_ucy, evaluate_eth_ucy
+from sfmnn.experiments.metrics import mode_scores
+from sfmnn.experiments.mode_methods import ModeTableConfig, cv_sampled, mode_methods, mode_windows, predict_modes
+from sfmnn.learn.modes import DT, ModeModel, ModeSpec, at_times, init_params, load_modes, mode_paths, readout, save_modes
+from sfmnn.learn.train_modes import ModeFitConfig, ModeWindows, fit_modes
+
+
+def _params(spec, **values):
+    p = {k: jnp.asarray(v) for k, v in init_params(spec).items()}
+    p |= {"theta": jnp.zeros(spec.modes), "log_speed_factor": jnp.zeros(spec.modes)}
+    return p | {k: jnp.asarray(v, jnp.float32) for k, v in values.items()}
+
+
+def test_a_mode_at_its_desired_velocity_walks_straight_on():
+    """theta 0, speed factor 1, g the identity: v_d = v0, no force, p(t) = p0 + v0 t."""
+    spec = ModeSpec(1)
+    p0, v0 = jnp.array([[1.0, -2.0]]), jnp.array([[0.9, 0.6]])
+    path = np.asarray(mode_paths(spec, _params(spec), p0, v0, 20))
+    t = DT * np.arange(1, 21)[:, None]
+    np.testing.assert_allclose(path[0, 0], np.asarray(p0) + t * np.asarray(v0), atol=1e-5)
+
+
+def test_the_standing_mode_slows_as_the_integrator_says():
+    """v_d = 0: v_n = v0 (1 - DT / tau)^n and p_n = p0 + DT sum_{j <= n} v_j (semi-implicit Euler)."""
+    spec = ModeSpec(2, standing=True)
+    tau = 1.5
+    p0, v0 = np.array([[0.0, 0.0]]), np.array([[1.2, 0.0]])
+    path = np.asarray(mode_paths(spec, _params(spec, log_tau=np.full(2, math.log(tau))), jnp.asarray(p0), jnp.asarray(v0), 30))
+    v = 1.2 * (1 - DT / tau) ** np.arange(1, 31)
+    np.testing.assert_allclose(path[0, 1, :, 0], DT * np.cumsum(v), rtol=1e-5)
+    np.testing.assert_allclose(path[0, 1, :, 1], 0.0, atol=1e-6)
+
+
+def test_a_turning_mode_turns_counter_clockwise_by_theta():
+    """tau = DT: one step reaches v_d, so a mode of theta = +90 deg walks along +y at |v0| after the first step."""
+    spec = ModeSpec(1)
+    params = _params(spec, theta=[math.pi / 2], log_tau=[math.log(DT)])
+    path = np.asarray(mode_paths(spec, params, jnp.zeros((1, 2)), jnp.array([[1.0, 0.0]]), 5))
+    np.testing.assert_allclose(np.diff(path[0, 0], axis=0) / DT, np.tile([0.0, 1.0], (4, 1)), atol=1e-5)
+
+
+def test_read_at_the_observation_step_is_the_rollout_itself():
+    spec = ModeSpec(3)
+    params = {k: jnp.asarray(v) for k, v in init_params(spec, seed=1).items()}
+    p0, v0 = jnp.array([[0.1, 0.0], [0.0, 0.2]]), jnp.array([[1.0, 0.3], [-0.5, 1.0]])
+    full = np.asarray(mode_paths(spec, params, p0, v0, 48))
+    np.testing.assert_array_equal(np.asarray(at_times(spec, params, p0, v0, 0.4, 12)), full[:, :, 3::4])
+
+
+def _synthetic_windows(rng, n, tau, factor, noise=0.0, turn=0.0):
+    """Windows whose futures follow one mode exactly: v_d = factor |v0| turned by `turn` rad."""
+    spec = ModeSpec(1)
+    heading = rng.uniform(0, 2 * np.pi, n)
+    speed = rng.uniform(0.8, 1.6, n)
+    v0 = np.stack([np.cos(heading), np.sin(heading)], -1) * speed[:, None]
+    truth = _params(spec, theta=[turn], log_speed_factor=[math.log(factor)], log_tau=[math.log(tau)])
+    future = np.asarray(at_times(spec, truth, jnp.zeros((n, 2)), jnp.asarray(v0, jnp.float32), 0.4, 12))[:, 0]
+    future = future + rng.normal(0, noise, future.shape)
+    z = np.zeros((n, 2))
+    return ModeWindows(z, v0, future, np.ones((n, 12), bool), z, v0, np.zeros((n, 5, 2)), np.ones((n, 5), bool), 0.4, {})
+
+
+def test_training_recovers_a_known_mode():
+    """Futures drawn from tau 2 s and v_d = 0.6 |v0| turned by 20 deg (2 cm noise): the fitted mode reads them back."""
+    rng = np.random.default_rng(0)
+    train, val = (_synthetic_windows(rng, n, 2.0, 0.6, noise=0.02, turn=math.radians(20)) for n in (3000, 1000))
+    model = fit_modes(ModeSpec(1), train, val, ModeFitConfig(epochs=100, patience=100, lr=0.05, batch=256, anchor=0.0, seed=0))
+    row = readout(model.spec, model.params)[0]
+    assert row["tau_s"] == pytest.approx(2.0, rel=0.05)
+    assert row["desired_speed_at_1_m_s"] == pytest.approx(0.6, rel=0.05)
+    assert row["turn_deg"] == pytest.approx(20.0, abs=1.0)
+    assert model.metrics["val_ade"] < 0.03
+
+
+def test_training_is_reproducible_and_the_file_round_trips(tmp_path):
+    rng = np.random.default_rng(1)
+    train, val = (_synthetic_windows(rng, n, 3.0, 0.8) for n in (600, 200))
+    cfg = ModeFitConfig(epochs=3, calibration_steps=20, seed=4)
+    a, b = (fit_modes(ModeSpec(3), train, val, cfg) for _ in range(2))
+    for k in a.params:
+        np.testing.assert_array_equal(a.params[k], b.params[k])
+    path = save_modes(tmp_path / "m.safetensors", a)
+    back = load_modes(path)
+    assert back.spec == a.spec and back.trained_on == a.trained_on
+    for k in a.params:
+        np.testing.assert_array_equal(back.params[k], a.params[k])
+    raw = bytearray(path.read_bytes())
+    raw[-3] ^= 0xFF  # a changed byte in the tensors
+    (tmp_path / "bad.safetensors").write_bytes(bytes(raw))
+    with pytest.raises(DataFileError):
+        load_modes(tmp_path / "bad.safetensors")
+
+
+def test_mode_scores_on_a_hand_case():
+    """Two windows, two modes, truth at the origin: mode errors (ADE) 1 and 3 m, then 2 and 0.5 m."""
+    truth = np.zeros((2, 2, 2))
+    paths = np.zeros((2, 2, 2, 2))
+    paths[0, 0, :, 0], paths[0, 1, :, 0] = 1.0, 3.0
+    paths[1, 0, :, 1], paths[1, 1, :, 1] = 2.0, 0.5
+    probs = np.array([[0.9, 0.1], [0.7, 0.3]])
+    s = mode_scores(paths, probs, truth)
+    assert s["ade"] == pytest.approx((1 + 0.5) / 2) and s["fde"] == pytest.approx((1 + 0.5) / 2)
+    assert s["top1_ade"] == pytest.approx((1 + 2) / 2) and s["top1_accuracy"] == 0.5
+    assert s["nll"] == pytest.approx(-(math.log(0.9) + math.log(0.3)) / 2)
+    # bins: 0.9 (right) in bin 9, 0.7 (wrong) in bin 7: |1 - 0.9| / 2 + |0 - 0.7| / 2
+    assert s["ece"] == pytest.approx(0.05 + 0.35)
+
+
+def test_cv_s_without_spread_is_constant_velocity():
+    obs = np.cumsum(np.random.default_rng(2).normal(0, 0.3, (5, 8, 2)), axis=1)
+    paths = cv_sampled(obs, 0.4, 3, 0.0, 12)
+    cv = obs[:, -1, None] + (obs[:, -1] - obs[:, -2])[:, None] * np.arange(1, 13)[None, :, None]
+    for k in range(3):
+        np.testing.assert_allclose(paths[:, k], cv, atol=1e-12)
+
+
+def test_the_mode_columns_on_a_tiny_benchmark(tmp_path):
+    """Straight tracks at 0.5 m per step: every column scores, the single guess is close to exact and
+    keys are the issue's; the probabilities are rows summing to 1."""
+    lengths = {s: [30, 28, 26] for s in ("eth", "hotel", "univ", "zara1", "zara2")}
+    data = write_eth_ucy(tmp_path / "data", lengths)
+    cfg = ModeTableConfig(fit=ModeFitConfig(epochs=2, calibration_steps=10))
+    methods = mode_methods(data, "schoeller", cfg, cache=tmp_path / "cache")
+    result = evaluate_eth_ucy(data, methods)
+    assert set(result["average"]) == {"SFM-NN real", "SFM-NN modes@3", "SFM-NN modes@20", "CV-S@3", "CV-S@20"}
+    for name in ("SFM-NN modes@3", "SFM-NN modes@20", "CV-S@3", "CV-S@20"):
+        assert {"ade", "fde", "top1_ade", "top1_fde", "nll", "ece", "n"} <= set(result["scenes"]["eth"][name])
+    assert set(result["scenes"]["eth"]["SFM-NN real"]) == {"ade", "fde", "n"}
+    assert len(list((tmp_path / "cache").glob("modes*_loo_*_schoeller.safetensors"))) == 15
+    model = load_modes(next((tmp_path / "cache").glob("modes3_loo_eth_*")))
+    assert isinstance(model, ModeModel) and model.trained_on["record"]["scene"] == "eth"
+    obs = np.asarray(mode_windows(np.zeros((1, 8, 2)) + np.arange(8)[None, :, None] * [0.5, 0.0], 0.4)[0])
+    paths, probs = predict_modes(model, np.arange(8)[None, :, None] * np.array([[0.5, 0.0]]), 0.4, 12)
+    assert obs.shape == (1, 2) and paths.shape == (1, 3, 12, 2)
+    np.testing.assert_allclose(probs.sum(axis=1), 1.0, atol=1e-9)
+
+
+def test_a_scene_without_windows_is_refused_before_any_training(tmp_path):
+    lengths = {s: [30] for s in ("eth", "hotel", "univ", "zara1", "zara2")} | {"zara1": [15, 12]}
+    data = write_eth_ucy(tmp_path, lengths)
+    assert check_eth_ucy(data, "schoeller")["zara1"]["test"] == (15 - 9) + (12 - 9)
+    with pytest.raises(InputError, match=r"scene zara1, split test: no benchmark windows under the sgan protocol .*20"):
+        check_eth_ucy(data, "sgan")
+
+
+def test_train_modes_command_then_inspect(tmp_path, capsys):
+    """sfmnn train modes on all five scenes of a folder (each file once), then sfmnn inspect reads it in physical units."""
+    import json
+
+    from sfmnn.cli import main
+
+    lengths = {s: [30, 28] for s in ("eth", "hotel", "univ", "zara1", "zara2")}
+    data = write_eth_ucy(tmp_path / "data", lengths)
+    out = tmp_path / "m3.safetensors"
+    assert main(["train", "modes", "--data-dir", str(data), "--modes", "3", "--epochs", "2", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    # every scene folder holds the same file name <scene>.txt per split here: pooled once each by name, 5 files
+    assert summary["metrics"]["train_windows"] == 5 * ((30 - 9) + (28 - 9)) and len(summary["readout"]) == 3
+    assert main(["inspect", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["kind"] == "modes" and {"turn_deg", "tau_s", "prior", "desired_speed_at_1_m_s"} <= set(info["modes"][0])
+    assert main(["inspect", str(out)]) == 0
+    assert "a mode model of 3 modes" in capsys.readouterr().out
+    assert main(["train", "modes", "--data", str(out), "--out", str(tmp_path / "x.safetensors")]) == 1
+    assert "--data-dir" in capsys.readouterr().err
