@@ -16,6 +16,8 @@ implementations interleaved in `--rounds` rounds so that a change of load hits a
 - eager PyTorch: the network's rollout (the same equations and weights as sfmnn's, checked to
   agree within 1e-3 m) on the window resampled with numpy; with goals one rollout per goal, without
   the goal filter (so that row does less work than sfmnn's).
+- modes-3, modes-20: the shipped mode models (K paths and their probabilities from the back-test), if
+  installed.
 
     .venv/bin/python bench/predict.py [--rounds 5] [--seconds 0.4] [--walls] [--json PATH]
         [--net1 FILE] [--net2 FILE] [--no-torch] [--low-latency [CORE]] [--pause MS]
@@ -188,6 +190,8 @@ def main(argv=None) -> int:
         except ImportError:
             print("torch not installed: skipping the PyTorch column (pip install torch==2.13.0)", file=sys.stderr)
     cases = [("net1", None, None), ("net2", GOALS, None)]
+    modes = {name: Predictor.from_pretrained(name) for name in ("modes-3", "modes-20") if name in pretrained_names()}
+    cases += [(name, None, None) for name in modes]
     if args.walls:
         from sfmnn.world.scenes import make_scene
 
@@ -196,8 +200,8 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(0)
     rows, raw = [], []
     for name, goals, walls in cases:
-        pred = p1 if name == "net1" else p2
-        tnet = torch1 if name == "net1" else torch2
+        pred = modes.get(name) or (p1 if name == "net1" else p2)
+        tnet = None if name in modes else torch1 if name == "net1" else torch2
         for n in SIZES:
             area = 8.0 if walls is None else 1.2  # with walls: in the cross's central square
             pool = [histories(rng, n, area) for _ in range(8)]
@@ -224,7 +228,7 @@ def main(argv=None) -> int:
                 for k, fn in impls.items():
                     per[k] += timed(fn, [pool[i % len(pool)] for i in range(calls[k])], args.pause / 1e3)
             med = {k: statistics.median(v) * 1e3 for k, v in per.items()}
-            k_goals = 0 if goals is None else len(goals)
+            k_goals = 0 if goals is None else len(goals)  # the modes' K is in the case's name
             target = TARGETS.get((n, name))
             rows.append((name, n, k_goals, med, target, warm, agree, {k: len(v) for k, v in per.items()}))
             raw.append({"case": name, "pedestrians": n, "goals": k_goals, "walls": 0 if walls is None else len(walls),

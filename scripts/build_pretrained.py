@@ -1,19 +1,37 @@
 """Build the models shipped in src/sfmnn/pretrained/ from their recipes (fixed seeds), recording the
 command and the equivalent CLI steps in each model's metadata.
 
-    .venv/bin/python scripts/build_pretrained.py        # about a minute on 2 cores
+    .venv/bin/python scripts/build_pretrained.py [--data-dir ../shared/data/eth_ucy]   # about 2 minutes on 2 cores
+
+net1 and net2 from their recipes; modes-3 and modes-20 (with --data-dir, ETH/UCY) with
+`sfmnn train modes --fold all`: every file of the five scenes' train splits, early stopping and
+calibration on their val splits.
 """
 
+import argparse
 from dataclasses import replace
 from pathlib import Path
 
+from sfmnn.cli import main as sfmnn
 from sfmnn.learn.model import save_model
 from sfmnn.learn.recipes import build, cli_commands
 
 OUT = Path(__file__).resolve().parents[1] / "src" / "sfmnn" / "pretrained"
+MODES = {"modes-3": ["--modes", "3"], "modes-20": ["--modes", "20", "--standing"]}  # sfmnn train modes arguments
 
-for name in ("net1", "net2"):
+ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+ap.add_argument("--data-dir", help="ETH/UCY folder: also build modes-3 and modes-20")
+ap.add_argument("--only-modes", action="store_true", help="build the mode models only")
+args = ap.parse_args()
+
+for name in () if args.only_modes else ("net1", "net2"):
     model = build(name)
     context = model.context | {"command": "python scripts/build_pretrained.py", "cli": cli_commands(name)}
     path = save_model(OUT / f"{name}.safetensors", replace(model, context=context))
     print(f"{path}: train MSE {model.metrics['train_mse']:.3g}, val MSE {model.metrics['val_mse']:.3g}")
+
+for name, extra in MODES.items() if args.data_dir else ():
+    code = sfmnn(["train", "modes", "--data-dir", args.data_dir, *extra, "--seed", "0", "--out", str(OUT / f"{name}.safetensors"),
+                  "--quiet"])
+    if code:
+        raise SystemExit(code)

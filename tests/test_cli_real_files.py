@@ -101,10 +101,10 @@ def test_inspect_takes_a_shipped_name_and_models_lists_them(capsys):
     code, out, _ = run(capsys, "models", "--json")
     models = {m["name"]: m for m in json.loads(out)["models"]}
     assert code == 0 and set(models) >= {"net1", "net2"}
-    assert models["net1"]["net"] == "net1" and models["net2"]["net"] == "net2"
+    assert models["net1"]["net"] == "net1" and models["net2"]["net"] == "net2" and models["modes-3"]["net"] == "modes"
     assert all(m["about"] and str(pretrained_path(name)) == m["path"] for name, m in models.items())
     code, _, err = run(capsys, "inspect", "net3")
-    assert code == 1 and "unknown pretrained model 'net3'; available: net1, net2" in err
+    assert code == 1 and "unknown pretrained model 'net3'; available: modes-20, modes-3, net1, net2" in err
 
 
 class FakeFrame:

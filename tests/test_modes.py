@@ -169,8 +169,74 @@ def test_train_modes_command_then_inspect(tmp_path, capsys):
     assert summary["metrics"]["train_windows"] == 5 * ((30 - 9) + (28 - 9)) and len(summary["readout"]) == 3
     assert main(["inspect", str(out), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
-    assert info["kind"] == "modes" and {"turn_deg", "tau_s", "prior", "desired_speed_at_1_m_s"} <= set(info["modes"][0])
+    assert info["kind"] == "modes" and {"turn_deg", "tau_s", "prior_at_1_m_s", "desired_speed_at_1_m_s"} <= set(info["modes"][0])
     assert main(["inspect", str(out)]) == 0
     assert "a mode model of 3 modes" in capsys.readouterr().out
     assert main(["train", "modes", "--data", str(out), "--out", str(tmp_path / "x.safetensors")]) == 1
     assert "--data-dir" in capsys.readouterr().err
+
+
+DATA = __import__("pathlib").Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "eth_ucy"
+
+
+def test_the_predictor_answers_a_mode_model_as_the_benchmark_scores_it():
+    """Predictor.from_pretrained("modes-3") on ETH/UCY windows (8 samples at 0.4 s): the same K paths and
+    probabilities as the benchmark's predict_modes (float32), sorted by probability, positions = the top one."""
+    from sfmnn.data import eth_ucy
+    from sfmnn.predict.predictor import Predictor, pretrained_path
+
+    if not DATA.is_dir():
+        pytest.skip("ETH/UCY data not found")
+    predictor = Predictor.from_pretrained("modes-3")
+    observed = eth_ucy.scene_windows(DATA, "zara1", "test").observed[:300]
+    pred = predictor.predict(observed, dt=0.4, horizon=4.8, step=0.4)
+    paths, probs = predict_modes(load_modes(pretrained_path("modes-3")), observed, 0.4, 12)
+    order = np.argsort(-probs, axis=1, kind="stable")
+    ok = pred.status == "ok"
+    assert ok.mean() > 0.5 and pred.mode_paths.shape == (300, 3, 12, 2) and pred.mode_probs.shape == (300, 3)
+    np.testing.assert_allclose(pred.mode_probs[ok], np.take_along_axis(probs, order, 1)[ok], atol=1e-6)
+    np.testing.assert_allclose(pred.mode_paths[ok], np.take_along_axis(paths, order[:, :, None, None], 1)[ok], atol=1e-4)
+    assert (np.diff(pred.mode_probs, axis=1) <= 0).all()
+    np.testing.assert_array_equal(pred.positions, pred.mode_paths[:, 0])
+    assert pred.covariance.shape == (300, 12, 2, 2) and pred.mode_covariance.shape == (300, 3, 12, 2, 2)
+    np.testing.assert_array_equal(pred.mode_covariance[:, 0], pred.covariance)
+
+
+def test_a_mode_predictor_at_10_hz_holds_the_standing_and_refuses_goals():
+    from sfmnn.errors import InputError as Refused
+    from sfmnn.predict.predictor import Predictor
+
+    predictor = Predictor.from_pretrained("modes-20")
+    t = np.arange(31) * 0.1
+    walking = np.stack([1.2 * t, 0 * t], -1)
+    pos = np.stack([walking, np.zeros_like(walking), walking.copy()])
+    pos[2, :26] = np.nan  # 0.4 s seen: no back-test, the priors answer
+    pred = predictor.predict(pos, dt=0.1)
+    assert list(pred.status) == ["ok", "still", "padded"]
+    np.testing.assert_allclose(pred.mode_probs[1], 1 / 20)
+    np.testing.assert_allclose(pred.mode_paths[1], 0.0, atol=1e-12)  # held where it stands
+    np.testing.assert_allclose(pred.mode_probs.sum(axis=1), 1.0)
+    assert np.isfinite(pred.mode_paths).all()
+    with pytest.raises(Refused, match="takes no goals"):
+        predictor.predict(pos, dt=0.1, goals=[[1.0, 1.0]])
+
+
+def test_sfmnn_predict_with_a_mode_model_writes_modes(tmp_path, capsys):
+    import csv
+    import json
+
+    from sfmnn.cli import main
+
+    src = tmp_path / "tracks.csv"
+    rows = ["id,t,x,y"] + [f"{i},{k * 0.4:.1f},{0.5 * k + i:.3f},{0.1 * i:.3f}" for i in range(2) for k in range(8)]
+    src.write_text("\n".join(rows) + "\n")
+    assert main(["predict", "--model", "modes-3", "--input", str(src), "--out", str(tmp_path / "p.json")]) == 0
+    out = json.loads((tmp_path / "p.json").read_text())
+    modes = out["pedestrians"][0]["modes"]
+    assert [m["mode"] for m in modes] == [0, 1, 2] and len(modes[0]["positions"]) == 48
+    assert modes[0]["prob"] >= modes[1]["prob"] >= modes[2]["prob"] and abs(sum(m["prob"] for m in modes) - 1) < 1e-6
+    assert out["pedestrians"][0]["positions"] == modes[0]["positions"]
+    assert main(["predict", "--model", "modes-3", "--input", str(src), "--out", str(tmp_path / "p.csv")]) == 0
+    table = list(csv.DictReader((tmp_path / "p.csv").open()))
+    assert list(table[0])[:8] == ["id", "k", "t", "x", "y", "mode", "prob", "status"] and len(table) == 2 * 3 * 48
+    capsys.readouterr()

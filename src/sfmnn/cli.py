@@ -196,7 +196,7 @@ def _modes_text(path: Path, model) -> str:
              f"desired speed g(s) = max({speed[0]:.3f} m/s + {speed[1]:.3f} s, 0) at observed speed s, times each mode's factor"]
     for r in rows:
         what = "stands (v_d = 0)" if r["standing"] else f"turns {r['turn_deg']:+.1f} deg, v_d {r['desired_speed_at_1_m_s']:.2f} m/s at 1 m/s"
-        lines.append(f"  mode {r['mode']:2d}: {what}, tau {r['tau_s']:.2f} s, prior {r['prior']:.3f}")
+        lines.append(f"  mode {r['mode']:2d}: {what}, tau {r['tau_s']:.2f} s, prior at 1 m/s {r['prior_at_1_m_s']:.3f}")
     return "\n".join(lines)
 
 
@@ -218,14 +218,19 @@ def cmd_inspect(args) -> None:
 
 
 def cmd_models(args) -> None:
-    from sfmnn.learn.model import load_model
+    from sfmnn.learn.modes import ModeModel
     from sfmnn.learn.recipes import RECIPES
-    from sfmnn.predict.predictor import pretrained_names, pretrained_path
+    from sfmnn.predict.predictor import load_any, pretrained_names, pretrained_path
 
     models = []
     for name in pretrained_names():
         path = pretrained_path(name)
-        model = load_model(path)
+        model = load_any(path)
+        if isinstance(model, ModeModel):
+            about = (f"{model.spec.modes} physical modes with probabilities, trained on real walkers (all five ETH/UCY "
+                     f"scenes); motion alone, positions at 0.1 s or more apart")
+            models.append({"name": name, "net": "modes", "about": about, "path": str(path)})
+            continue
         recipe = RECIPES.get(model.context.get("recipe", name))
         models.append({"name": name, "net": model.spec.kind, "about": recipe.about if recipe else "", "path": str(path)})
     lines = [f"{m['name']}: {m['net']}, {m['about']}\n    {m['path']}" for m in models]

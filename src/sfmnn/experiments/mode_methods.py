@@ -26,8 +26,9 @@ import numpy as np
 from sfmnn.data import eth_ucy
 from sfmnn.errors import DataFileError
 from sfmnn.experiments.benchmark import Method
-from sfmnn.learn.modes import BACKTEST, ModeModel, ModeSpec, at_times, load_modes, mode_logits, save_modes
+from sfmnn.learn.modes import ModeModel, ModeSpec, at_times, load_modes, mode_logits, save_modes
 from sfmnn.learn.train_modes import ModeFitConfig, ModeWindows, fit_modes
+from sfmnn.predict.mode_states import backtest_inputs
 from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights
 
 MODE_COLUMNS = {"SFM-NN real": ModeSpec(1), "SFM-NN modes@3": ModeSpec(3), "SFM-NN modes@20": ModeSpec(20, standing=True)}
@@ -47,23 +48,20 @@ class ModeTableConfig:
 def mode_windows(observed: np.ndarray, dt: float, future: np.ndarray | None = None, mask: np.ndarray | None = None,
                  noise: TrackingNoise = TrackingNoise(), origin: dict | None = None) -> tuple[np.ndarray, ModeWindows]:
     """(last observation (N, 2) m, ModeWindows relative to it) for observed positions (N, T, 2) m at
-    dt s (T > BACKTEST + 1), with the true future (N, H, 2) and mask (N, H) if given (else one
+    dt s (T > BACKTEST + 1; sfmnn.learn.modes), with the true future (N, H, 2) and mask (N, H) if given (else one
     unscored step)."""
     observed = np.asarray(observed, np.float64)
     n, t = observed.shape[:2]
     last = observed[:, -1]
     rel = observed - last[:, None]
-    ts = np.arange(t, dtype=np.float64) * dt
-    wp, wv, _ = kalman_weights(ts[None], np.ones((1, t), bool), noise)
-    b = t - BACKTEST
-    bp, bv, _ = kalman_weights(ts[None, :b], np.ones((1, b), bool), noise)
+    wp, wv, _ = kalman_weights((np.arange(t, dtype=np.float64) * dt)[None], np.ones((1, t), bool), noise)
+    back_p, back_v, tail, tail_mask = backtest_inputs(rel, dt, noise)
     if future is None:
         future, mask = np.zeros((n, 1, 2)), np.zeros((n, 1), bool)
     windows = ModeWindows(
         p0=np.einsum("t,ntc->nc", wp[0], rel), v0=np.einsum("t,ntc->nc", wv[0], rel),
         future=np.asarray(future, np.float64) - last[:, None], mask=np.asarray(mask, bool),
-        back_p=np.einsum("t,ntc->nc", bp[0], rel[:, :b]), back_v=np.einsum("t,ntc->nc", bv[0], rel[:, :b]),
-        tail=rel[:, b:], tail_mask=np.ones((n, BACKTEST), bool), dt_obs=float(dt), origin=origin or {})
+        back_p=back_p, back_v=back_v, tail=tail, tail_mask=tail_mask, dt_obs=float(dt), origin=origin or {})
     return last, windows
 
 

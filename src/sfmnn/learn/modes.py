@@ -160,20 +160,22 @@ def mode_logits(spec: ModeSpec, params, v0, back_p, back_v, tail, tail_mask, dt_
 
 
 def readout(spec: ModeSpec, params) -> list[dict]:
-    """Every mode in physical units: heading change (deg), desired speed at 1 m/s observed (m/s),
-    tau (s) and prior, most probable first; plus the speed map and sigma in each row."""
+    """Every mode in physical units, most probable first: heading change (deg), speed factor, desired
+    speed of a walker observed at 1 m/s (m/s), tau (s) and prior probability at 1 m/s (before the
+    back-test's evidence)."""
     p = {k: np.asarray(v, np.float64) for k, v in params.items()}
     factor = np.exp(p["log_speed_factor"])
     if spec.standing:
         factor[-1] = 0.0
-    prior = np.exp(p["log_prior"] - p["log_prior"].max())
+    logit = p["log_prior"] + p["prior_speed"] * 1.0  # the priors of a walker at 1 m/s
+    prior = np.exp(logit - logit.max())
     prior /= prior.sum()
     g1 = max(p["speed"][0] + p["speed"][1], 0.0)
     rows = [{"mode": k, "turn_deg": float(np.degrees(p["theta"][k])) if factor[k] > 0 else 0.0,
              "speed_factor": float(factor[k]), "desired_speed_at_1_m_s": float(factor[k] * g1),
-             "tau_s": float(np.exp(p["log_tau"][k])), "prior": float(prior[k]), "standing": bool(factor[k] == 0)}
+             "tau_s": float(np.exp(p["log_tau"][k])), "prior_at_1_m_s": float(prior[k]), "standing": bool(factor[k] == 0)}
             for k in range(spec.modes)]
-    return sorted(rows, key=lambda r: -r["prior"])
+    return sorted(rows, key=lambda r: -r["prior_at_1_m_s"])
 
 
 @dataclass(frozen=True)

@@ -22,10 +22,12 @@ Writing (`write_csv`, `write_json`, or `write_prediction` by the file's extensio
 - CSV columns `id,k,t,x,y,status,cov_xx,cov_xy,cov_yy` (k = 1 .. H the step, t in s in the input's
   time base: t0 + k step; cov_* the position's covariance in m^2, empty for an "empty" pedestrian),
   with goals `id,k,t,x,y,goal,prob,status,cov_xx,cov_xy,cov_yy`: one row per pedestrian, goal and
-  step, goal the index of the candidate goal (0 .. K-1) and prob its probability.
+  step, goal the index of the candidate goal (0 .. K-1) and prob its probability; a mode model's
+  the same with `mode` (0 .. K-1, most probable first) in place of `goal`.
 - JSON: {"t0", "times", "pedestrians": [{"id", "status", "positions": [[x, y], ..],
   "covariance": [[[xx, xy], [xy, yy]], ..], "goals": [{"goal", "prob", "positions", "covariance"}, ..]}]}
-  ("goals" only with goals; "covariance" null for an "empty" pedestrian), and "ellipses":
+  ("goals" only with goals; a mode model's "modes": [{"mode", "prob", "positions", "covariance"}, ..],
+  most probable first; "covariance" null for an "empty" pedestrian), and "ellipses":
   [{"probability", "radius"}, ..]: the ellipse (p - position)' covariance^-1 (p - position) <= radius^2
   holds that probability of the predicted distribution (radius 2 is not 86.5 % here: it is heavy-tailed).
 """
@@ -279,7 +281,8 @@ def csv_text(pred: Prediction, ids=None) -> str:
     H = len(t)
     k = np.arange(1, H + 1)
     cov_columns = ["cov_xx", "cov_xy", "cov_yy"]
-    if pred.goal_paths is None:
+    alternatives = _alternatives(pred)
+    if alternatives is None:
         w.writerow(["id", "k", "t", "x", "y", "status", *cov_columns])
         for i, pid in enumerate(ids):
             for j in range(H):
@@ -287,15 +290,27 @@ def csv_text(pred: Prediction, ids=None) -> str:
                 w.writerow([pid, k[j], f"{t[j]:.6g}", f"{x:.6f}", f"{y:.6f}", pred.status[i],
                             *_cov_fields(pred.covariance, (i, j))])
     else:
-        w.writerow(["id", "k", "t", "x", "y", "goal", "prob", "status", *cov_columns])
+        name, paths, probs, cov = alternatives
+        w.writerow(["id", "k", "t", "x", "y", name, "prob", "status", *cov_columns])
         for i, pid in enumerate(ids):
-            for g in range(pred.goal_paths.shape[1]):
-                prob = f"{pred.goal_probs[i, g]:.6g}"
+            for g in range(paths.shape[1]):
+                prob = f"{probs[i, g]:.6g}"
                 for j in range(H):
-                    p = pred.goal_paths[i, g, j]
+                    p = paths[i, g, j]
                     w.writerow([pid, k[j], f"{t[j]:.6g}", f"{p[0]:.6f}", f"{p[1]:.6f}", g, prob, pred.status[i],
-                                *_cov_fields(pred.goal_covariance, (i, g, j))])
+                                *_cov_fields(cov, (i, g, j))])
     return buf.getvalue()
+
+
+def _alternatives(pred: Prediction):
+    """(name, paths (N, K, H, 2), probabilities (N, K), covariances (N, K, H, 2, 2) or None) of a
+    prediction's alternatives: its goals ("goal", in the order given) or its modes ("mode", most
+    probable first); None if it has neither."""
+    if pred.goal_paths is not None:
+        return "goal", pred.goal_paths, pred.goal_probs, pred.goal_covariance
+    if pred.mode_paths is not None:
+        return "mode", pred.mode_paths, pred.mode_probs, pred.mode_covariance
+    return None
 
 
 def _cov_fields(cov: np.ndarray | None, at: tuple) -> list[str]:
@@ -320,11 +335,12 @@ def json_data(pred: Prediction, ids=None) -> dict:
     for i, pid in enumerate(ids):
         entry = {"id": str(pid), "status": str(pred.status[i]), "positions": np.round(pred.positions[i], 6).tolist(),
                  "covariance": _cov_json(None if pred.covariance is None else pred.covariance[i])}
-        if pred.goal_paths is not None:
-            entry["goals"] = [{"goal": g, "prob": float(pred.goal_probs[i, g]),
-                               "positions": np.round(pred.goal_paths[i, g], 6).tolist(),
-                               "covariance": _cov_json(None if pred.goal_covariance is None else pred.goal_covariance[i, g])}
-                              for g in range(pred.goal_paths.shape[1])]
+        alternatives = _alternatives(pred)
+        if alternatives is not None:  # "goals": [{"goal", "prob", ...}], or "modes": [{"mode", "prob", ...}] most probable first
+            name, paths, probs, cov = alternatives
+            entry[name + "s"] = [{name: g, "prob": float(probs[i, g]), "positions": np.round(paths[i, g], 6).tolist(),
+                                  "covariance": _cov_json(None if cov is None else cov[i, g])}
+                                 for g in range(paths.shape[1])]
         peds.append(entry)
     out = {"t0": float(pred.t0), "times": [float(v) for v in pred.times], "pedestrians": peds}
     if pred.motion_noise is not None:

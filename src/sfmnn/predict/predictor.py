@@ -67,16 +67,22 @@ from importlib import resources
 from os import PathLike
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from sfmnn.errors import InputError
+from sfmnn.files import file_kind
 from sfmnn.learn.features import WINDOW
 from sfmnn.learn.model import Model, load_model
+from sfmnn.learn.modes import BACKTEST, ModeModel, load_modes, mode_logits, mode_paths
+from sfmnn.learn.modes import DT as MODE_DT
+from sfmnn.learn.modes import KIND as MODES_KIND
 from sfmnn.predict.dynamics_kernel import rollout_paths
 from sfmnn.predict.goals import GoalConfig
 from sfmnn.predict.goals_kernel import filter_consts, gpb1
 from sfmnn.predict.histories import STATUS, STILL_, PreparedHistories, prepare
+from sfmnn.predict.mode_states import backtest_inputs
 from sfmnn.predict.state_estimate import TrackingNoise
 from sfmnn.predict.uncertainty import MotionNoise, covariance_components, ellipse_radius
 from sfmnn.world.geometry import check_walls
@@ -89,6 +95,9 @@ UNINFORMATIVE = 1e-6  # goal probabilities closer together than this carry no in
 MAX_HORIZON = 60.0  # s: longer horizons are refused (each distinct one compiles a new loop)
 NAV_CACHE = 8  # navigators kept: one per distinct walls array, one per set of nodes goals can use
 PRETRAINED = "pretrained"  # package folder of the shipped models: <name>.safetensors
+MODE_OBS_DT = 0.4  # s between the samples a mode model's back-test reads (the ETH/UCY step it was trained on)
+MODE_OBS = 8  # and how many: the benchmark's observation (2.8 s back from the last sample)
+MODE_GRID = round((MODE_OBS - 1) * MODE_OBS_DT / MODE_DT) + 1  # 0.1 s grid steps the back-test's samples are read from
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,9 +114,12 @@ class Prediction:
     goal_paths: (N, K, H, 2) m, one path per candidate goal (None without goals)
     goal_probs: (N, K), each row sums to 1 (None without goals); uniform (1/K) for the pedestrians
                 that stand (still, short, empty, stale): they show no direction
+    mode_paths: (N, K, H, 2) m, a mode model's K paths, most probable first (None for networks)
+    mode_probs: (N, K), their probabilities, descending, each row summing to 1 (None for networks);
+                uniform for the pedestrians that stand
     motion_noise: the sfmnn.predict.uncertainty.MotionNoise of the covariances
-    uncertainty: what computes (covariance, goal_covariance) when one is first read (the Predictor's;
-                None: no covariances)
+    uncertainty: what computes (covariance, goal_covariance, mode_covariance) when one is first read
+                (the Predictor's; None: no covariances)
 
     And, computed when first read (so a loop that does not read them does not pay for them):
     covariance: (N, H, 2, 2) m^2, the second moment of each position's predicted distribution
@@ -115,6 +127,8 @@ class Prediction:
                 (x - positions)' covariance^-1 (x - positions) <= ellipse_radius(p)^2
     goal_covariance: (N, K, H, 2, 2) m^2, the same per goal path (None without goals); with
                 goal_probs, the goals' mixture
+    mode_covariance: (N, K, H, 2, 2) m^2, the same per mode path (None for networks); with
+                mode_probs, the modes' mixture
     """
 
     positions: np.ndarray
@@ -124,7 +138,9 @@ class Prediction:
     goal_paths: np.ndarray | None = None
     goal_probs: np.ndarray | None = None
     motion_noise: MotionNoise | None = None
-    uncertainty: Callable[[], tuple[np.ndarray, np.ndarray | None]] | None = field(default=None, repr=False)
+    uncertainty: Callable[[], tuple] | None = field(default=None, repr=False)
+    mode_paths: np.ndarray | None = None
+    mode_probs: np.ndarray | None = None
 
     @property
     def covariance(self) -> np.ndarray | None:
@@ -134,9 +150,13 @@ class Prediction:
     def goal_covariance(self) -> np.ndarray | None:
         return self._covariances()[1]
 
+    @property
+    def mode_covariance(self) -> np.ndarray | None:
+        return self._covariances()[2]
+
     def _covariances(self) -> tuple:
         if "_cov" not in self.__dict__:  # computed once (a race computes it twice, alike)
-            object.__setattr__(self, "_cov", self.uncertainty() if self.uncertainty is not None else (None, None))
+            object.__setattr__(self, "_cov", self.uncertainty() if self.uncertainty is not None else (None, None, None))
         return self.__dict__["_cov"]
 
     def ellipse_radius(self, probability: float) -> float:
@@ -195,19 +215,19 @@ class Predictor:
     def __init__(self, model: Model, *, still_speed: float = 0.2, max_gap: float = 2.0,
                  goal_history: float = 3.2, goal_config=None, tracking_noise: TrackingNoise | None = None,
                  motion_model: Model | None = None, motion_noise: MotionNoise | None = None):
-        if not isinstance(model, Model):
-            _fail(f"Predictor needs a sfmnn.learn.model.Model, got {type(model).__name__}")
+        if not isinstance(model, Model | ModeModel):
+            _fail(f"Predictor needs a sfmnn.learn.model.Model or a sfmnn.learn.modes.ModeModel, got {type(model).__name__}")
         for name, value in (("still_speed", still_speed), ("max_gap", max_gap), ("goal_history", goal_history)):
             if not (isinstance(value, numbers.Real) and math.isfinite(value) and value >= 0):
                 _fail(f"{name} must be a finite number >= 0, got {value!r}")
         self.model = model
         self.spec = model.spec
-        self.dt = float(model.context.get("dt", 0.1))
+        self.dt = MODE_DT if isinstance(model, ModeModel) else float(model.context.get("dt", 0.1))
         self.still_speed = float(still_speed)
         self.max_gap = float(max_gap)
         self.goal_steps = int(round(goal_history / self.dt)) + 1
         self._params = {k: jnp.asarray(v, jnp.float32) for k, v in model.params.items()}
-        self._scale = jnp.float32(model.accel_scale)
+        self._scale = jnp.float32(1.0 if isinstance(model, ModeModel) else model.accel_scale)
         self._dt = jnp.float32(self.dt)
         self.goal_config = GoalConfig(dt=self.dt) if goal_config is None else goal_config
         if tracking_noise is not None and not isinstance(tracking_noise, TrackingNoise):
@@ -229,12 +249,14 @@ class Predictor:
 
     @classmethod
     def from_file(cls, path: str | PathLike, **options) -> Predictor:
-        """A predictor for the model file at path (DataFileError if it cannot be read)."""
-        return cls(load_model(path), **options)
+        """A predictor for the model file at path: a network or a mode model (DataFileError if it
+        cannot be read)."""
+        return cls(load_any(path), **options)
 
     @classmethod
     def from_pretrained(cls, name: str, **options) -> Predictor:
-        """A predictor for a model shipped with sfmnn ("net1", "net2"; see `pretrained_names`)."""
+        """A predictor for a model shipped with sfmnn ("net1", "net2", "modes-3", "modes-20"; see
+        `pretrained_names`)."""
         return cls.from_file(pretrained_path(name), **options)
 
     @property
@@ -247,8 +269,8 @@ class Predictor:
 
     @property
     def kind(self) -> str:
-        """"net1" or "net2"."""
-        return self.spec.kind
+        """"net1", "net2" or "modes"."""
+        return "modes" if isinstance(self.model, ModeModel) else self.spec.kind
 
     # -- prediction -----------------------------------------------------------------------------
 
@@ -267,13 +289,13 @@ class Predictor:
         H, steps, every, times_out = self._times(horizon, step)
         times_out = times_out.copy()  # the Prediction's own
         walls = _check_walls(walls)
-        if self.kind == "net1" and walls is not None:
-            _fail("net1 predicts from motion alone and has no wall input: pass walls=None or use a net2 model")
-        if self.kind == "net1" and goals is not None:
-            _fail("net1 predicts from motion alone and takes no goals: use a net2 model for per-goal predictions")
+        if self.kind in ("net1", "modes") and walls is not None:
+            _fail(f"{self.kind} predicts from motion alone and has no wall input: pass walls=None or use a net2 model")
+        if self.kind in ("net1", "modes") and goals is not None:
+            _fail(f"{self.kind} predicts from motion alone and takes no goals: use a net2 model for per-goal predictions")
         if self.kind == "net2" and goals is None:
             _fail("a net2 model needs candidate goals (goals=(K, 2) points in m); for motion alone use net1")
-        grid_len = self.goal_steps if goals is not None else 0
+        grid_len = self.goal_steps if goals is not None else MODE_GRID if self.kind == "modes" else 0
         hist = self.histories(positions, dt=dt, times=times, grid_len=grid_len)
         n = hist.origin.shape[0]
         g = _check_goals(goals, n)
@@ -282,9 +304,13 @@ class Predictor:
             empty = np.zeros((0, H, 2))
             return Prediction(empty, times_out, hist.t0, np.zeros(0, "<U6"),
                               None if g is None else np.zeros((0, k, H, 2)), None if g is None else np.zeros((0, k)),
-                              self.motion_noise, lambda: (np.zeros((0, H, 2, 2)), None if g is None else np.zeros((0, k, H, 2, 2))))
+                              self.motion_noise, lambda: (np.zeros((0, H, 2, 2)), None if g is None else np.zeros((0, k, H, 2, 2)), None),
+                              None if self.kind != "modes" else np.zeros((0, self.spec.modes, H, 2)),
+                              None if self.kind != "modes" else np.zeros((0, self.spec.modes)))
         b = _bucket(n)
         lag_steps = _lag_bucket(hist.lag, hist.status, self.dt)
+        if self.kind == "modes":
+            return self._predict_modes(hist, b, steps + lag_steps, H, step, every, times_out)
         scene, goal = (None, None) if g is None else self._frame(hist, g, walls, b)
         launched = self._launch(hist, goal, scene, b, steps + lag_steps)
         mu = None if g is None else self._goal_probabilities(hist, goal, b, scene)
@@ -294,7 +320,7 @@ class Predictor:
         noise = self.motion_noise  # as it is now: the covariances are computed when first read
         if g is None:
             return Prediction(flat.transpose(2, 0, 1), times_out, hist.t0, status, motion_noise=noise,
-                              uncertainty=lambda: (_covariance(flat, hist, times_out, noise), None))
+                              uncertainty=lambda: (_covariance(flat, hist, times_out, noise), None, None))
         probs = np.array(_result(mu), dtype=np.float64).T[:n]
         uniform = (hist.status >= STILL_) | ~np.isfinite(probs).all(axis=1)
         probs[uniform] = 1.0 / m
@@ -308,7 +334,36 @@ class Predictor:
             status = status.astype(f"<U{len(GOAL_UNKNOWN)}")
             status[unknown] = GOAL_UNKNOWN
         return Prediction(best.transpose(2, 0, 1), times_out, hist.t0, status, paths, probs, noise,
-                          lambda: (_covariance(best, hist, times_out, noise), _covariance(flat, hist, times_out, noise, m).reshape(n, m, H, 2, 2)))
+                          lambda: (_covariance(best, hist, times_out, noise), _covariance(flat, hist, times_out, noise, m).reshape(n, m, H, 2, 2),
+                                   None))
+
+    def _predict_modes(self, hist: PreparedHistories, b: int, steps: int, H: int, step: float, every: int,
+                       times_out: np.ndarray) -> Prediction:
+        """A mode model's Prediction: every mode rolled out from each pedestrian's estimated state, the
+        probabilities from the back-test over the history resampled at MODE_OBS_DT (sfmnn.learn.modes),
+        the modes sorted by probability."""
+        n, k = hist.origin.shape[0], self.spec.modes
+        v0 = np.zeros((b, 2), np.float32)
+        v0[:n] = hist.velocity
+        samples = np.zeros((b, MODE_OBS, 2))
+        samples[:n] = hist.grid[:: round(MODE_OBS_DT / self.dt)].transpose(1, 0, 2)  # NaN before the first sample
+        back = [np.asarray(a, np.float32) for a in backtest_inputs(samples, MODE_OBS_DT, self.tracking_noise)]
+        earlier = np.where(back[3][:, :1], back[1], v0)  # the velocity 2 s before (the trends'); v0 if not seen then
+        launched = _mode_rollout(self.spec, self._params, v0, earlier, steps)
+        logp = np.asarray(_mode_logits(self.spec, self._params, v0, *back, MODE_OBS_DT), np.float64)[:n]
+        probs = np.exp(logp - logp.max(axis=1, keepdims=True))
+        probs[hist.status >= STILL_] = 1.0  # standing: no direction shown
+        probs /= probs.sum(axis=1, keepdims=True)
+        order = np.argsort(-probs, axis=1, kind="stable")
+        probs = np.take_along_axis(probs, order, axis=1)
+        flat = self._positions(_result(launched), hist, k, H, step, every)  # (H, 2, N * K)
+        flat = flat[:, :, (np.arange(n)[:, None] * k + order).reshape(-1)]  # most probable first
+        best = flat[:, :, ::k]
+        noise = self.motion_noise
+        return Prediction(best.transpose(2, 0, 1), times_out, hist.t0, _STATUS_NAMES[hist.status], motion_noise=noise,
+                          uncertainty=lambda: (_covariance(best, hist, times_out, noise), None,
+                                               _covariance(flat, hist, times_out, noise, k).reshape(n, k, H, 2, 2)),
+                          mode_paths=flat.reshape(H, 2, n, k).transpose(2, 3, 0, 1), mode_probs=probs)
 
     def histories(self, positions, *, dt: float | None = None, times=None, grid_len: int = 0) -> PreparedHistories:
         """The histories as `predict` prepares them (sfmnn.predict.histories.prepare with this
@@ -518,6 +573,23 @@ def _pool() -> ThreadPoolExecutor:
     return ThreadPoolExecutor(max_workers=2, thread_name_prefix="sfmnn-predict")
 
 
+@functools.partial(jax.jit, static_argnames=("spec", "steps"))
+def _mode_rollout(spec, params, v0, back_v, steps: int):
+    """A mode model's paths (steps, 2, B * K) m relative to each start, pedestrian-major then mode
+    (the layout `Predictor._positions` reads), from the start velocities v0 (B, 2) m/s and the
+    velocities back_v (B, 2) seen MODE_OBS_DT * BACKTEST s earlier."""
+    path = mode_paths(spec, params, jnp.zeros_like(v0), v0, steps, back_v, BACKTEST * MODE_OBS_DT)  # (B, K, steps, 2)
+    return jnp.transpose(path, (2, 3, 0, 1)).reshape(steps, 2, -1)
+
+
+_mode_logits = jax.jit(mode_logits, static_argnums=(0, 7))  # (spec, params, v0, back_p, back_v, tail, tail_mask, dt_obs)
+
+
+def load_any(path) -> Model | ModeModel:
+    """The model file at path, a network (kind "model") or a mode model (kind "modes")."""
+    return load_modes(path) if file_kind(path) == MODES_KIND else load_model(path)
+
+
 def _lag_bucket(lag: np.ndarray, status: np.ndarray, dt: float) -> int:
     """Extra rollout steps that cover the largest lag of a predicted pedestrian (power of two)."""
     if not lag.any():  # the common case: everyone seen at t0
@@ -576,4 +648,4 @@ def pretrained_path(name: str) -> Path:
 STATUSES = STATUS + (GOAL_UNKNOWN,)  # every status a Prediction can carry
 _STATUS_NAMES = np.asarray(STATUS)  # status code -> name
 
-__all__ = ["GOAL_UNKNOWN", "Prediction", "Predictor", "STATUS", "STATUSES", "pretrained_names", "pretrained_path"]
+__all__ = ["GOAL_UNKNOWN", "Prediction", "Predictor", "STATUS", "STATUSES", "load_any", "pretrained_names", "pretrained_path"]
