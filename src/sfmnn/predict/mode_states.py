@@ -3,6 +3,8 @@ constant-velocity Kalman filter's state (sfmnn.predict.state_estimate) BACKTEST 
 the last one, and the observations after it. Shared by the Predictor and the ETH/UCY benchmark, so
 both score the modes the same way."""
 
+import functools
+
 import numpy as np
 
 from sfmnn.learn.modes import BACKTEST
@@ -21,10 +23,17 @@ def backtest_inputs(samples: np.ndarray, dt: float, noise: TrackingNoise = Track
         raise ValueError(f"the back-test needs more than {BACKTEST + 1} samples, got {t}")
     complete = np.isfinite(samples).all(axis=(1, 2))
     z = np.where(complete[:, None, None], samples, 0.0)
-    wp, wv, _ = kalman_weights((np.arange(b, dtype=np.float64) * dt)[None], np.ones((1, b), bool), noise)
-    back_p = np.einsum("t,ntc->nc", wp[0], z[:, :b])
-    back_v = np.einsum("t,ntc->nc", wv[0], z[:, :b])
+    wp, wv = _weights(b, float(dt), noise)
+    back_p = np.einsum("t,ntc->nc", wp, z[:, :b])
+    back_v = np.einsum("t,ntc->nc", wv, z[:, :b])
     return back_p, back_v, z[:, b:], np.repeat(complete[:, None], BACKTEST, axis=1)
+
+
+@functools.lru_cache(maxsize=16)
+def _weights(b: int, dt: float, noise: TrackingNoise) -> tuple[np.ndarray, np.ndarray]:
+    """The filter's position and velocity maps (b,) after b samples dt s apart (fixed: cached)."""
+    wp, wv, _ = kalman_weights((np.arange(b, dtype=np.float64) * dt)[None], np.ones((1, b), bool), noise)
+    return wp[0], wv[0]
 
 
 __all__ = ["backtest_inputs"]
