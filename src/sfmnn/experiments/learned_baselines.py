@@ -39,6 +39,7 @@ from sfmnn import files
 from sfmnn.data import eth_ucy
 from sfmnn.data.synthetic import TRAIN, VAL, Dataset
 from sfmnn.errors import DataFileError, InputError
+from sfmnn.learn.minibatch import minibatch_epoch
 
 KIND = "baseline"
 VERSION = 1
@@ -298,7 +299,7 @@ def _window_errors(spec, params, d_obs, offsets, mask):
 
 @lru_cache(maxsize=16)
 def _epoch_fn(spec: Spec, batch: int, lr: float, clip: float):
-    """Compiled epoch: shuffle with `key`, then a lax.scan of clipped Adam steps over the batches."""
+    """Compiled epoch: clipped Adam over shuffled minibatches (sfmnn.learn.minibatch)."""
     optimizer = optax.chain(optax.clip_by_global_norm(clip), optax.adam(lr))
 
     def loss(params, d_obs, offsets, mask, weight):
@@ -309,21 +310,7 @@ def _epoch_fn(spec: Spec, batch: int, lr: float, clip: float):
 
     @jax.jit
     def epoch(params, opt_state, key, d_obs, offsets, mask):
-        n = d_obs.shape[0]
-        steps = -(-n // batch)
-        perm = jax.random.permutation(key, n)
-        idx = jnp.concatenate([perm, jnp.zeros(steps * batch - n, perm.dtype)]).reshape(steps, batch)
-        weight = (jnp.arange(steps * batch) < n).astype(jnp.float32).reshape(steps, batch)
-
-        def step(carry, iw):
-            params, opt_state = carry
-            i, w = iw
-            value, g = grad(params, d_obs[i], offsets[i], mask[i], w)
-            updates, opt_state = optimizer.update(g, opt_state, params)
-            return (optax.apply_updates(params, updates), opt_state), value * jnp.sum(w)
-
-        (params, opt_state), losses = jax.lax.scan(step, (params, opt_state), (idx, weight))
-        return params, opt_state, jnp.sum(losses) / n
+        return minibatch_epoch(grad, optimizer, params, opt_state, key, (d_obs, offsets, mask), batch)
 
     return epoch, optimizer
 

@@ -25,6 +25,7 @@ import numpy as np
 import optax
 
 from sfmnn.errors import InputError
+from sfmnn.learn.minibatch import minibatch_epoch
 from sfmnn.learn.modes import BACKTEST, ModeModel, ModeSpec, at_times, backtest_msd, init_params, logits_from_backtest
 
 MOTION = ("theta", "log_speed_factor", "log_tau", "speed", "trend")  # fitted in stage 1
@@ -124,27 +125,13 @@ def _motion_loss(spec, relax, anchor, dt_obs, motion, fixed, p0, v0, back_v, fut
 
 @lru_cache(maxsize=16)
 def _epoch_fn(spec: ModeSpec, batch: int, lr: float, relax: float, anchor: float, dt_obs: float):
-    """Compiled epoch of stage 1: shuffle with `key`, then a lax.scan of Adam steps over the batches."""
+    """Compiled epoch of stage 1 (sfmnn.learn.minibatch) over (p0, v0, back_v, future, mask)."""
     optimizer = optax.adam(lr)
     grad = jax.value_and_grad(lambda m, f, *a: _motion_loss(spec, relax, anchor, dt_obs, m, f, *a))
 
     @jax.jit
-    def epoch(motion, fixed, opt_state, key, p0, v0, back_v, future, mask):
-        n = p0.shape[0]
-        steps = -(-n // batch)
-        perm = jax.random.permutation(key, n)
-        idx = jnp.concatenate([perm, jnp.zeros(steps * batch - n, perm.dtype)]).reshape(steps, batch)
-        weight = (jnp.arange(steps * batch) < n).astype(jnp.float32).reshape(steps, batch)
-
-        def step(carry, iw):
-            motion, opt_state = carry
-            i, w = iw
-            value, g = grad(motion, fixed, p0[i], v0[i], back_v[i], future[i], mask[i], w)
-            updates, opt_state = optimizer.update(g, opt_state, motion)
-            return (optax.apply_updates(motion, updates), opt_state), value * jnp.sum(w)
-
-        (motion, opt_state), losses = jax.lax.scan(step, (motion, opt_state), (idx, weight))
-        return motion, opt_state, jnp.sum(losses) / n
+    def epoch(motion, fixed, opt_state, key, *arrays):
+        return minibatch_epoch(grad, optimizer, motion, opt_state, key, arrays, batch, fixed=(fixed,))
 
     return epoch, optimizer
 
