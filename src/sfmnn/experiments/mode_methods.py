@@ -10,7 +10,7 @@ A multi-mode method returns (paths (N, K, 12, 2) m, probabilities (N, K)); sfmnn
 scores it best-of-K, most probable mode alone, and by the probabilities' calibration.
 
 CV-S@K: constant velocity (the last displacement) turned by K headings drawn from N(0, spread^2)
-(seeded per window), the first always straight; spread chosen on the train split for the lowest
+(seed 0: the same windows get the same draws), the first always straight; spread chosen on the train split for the lowest
 best-of-K ADE (a grid of 1-60 degrees).
 """
 
@@ -107,7 +107,7 @@ def _cached_modes(path: Path | None, record: dict, train) -> ModeModel:
 
 def cv_sampled(observed: np.ndarray, dt: float, k: int, spread: float, horizon_steps: int) -> np.ndarray:
     """CV-S paths (N, k, horizon_steps, 2) m: the last displacement's velocity turned by k headings
-    (rad), the first 0, the others N(0, spread^2) drawn from a generator seeded by the window's index."""
+    (rad), the first 0, the others N(0, spread^2) from one generator of seed 0 (N x (k - 1) draws)."""
     observed = np.asarray(observed, np.float64)
     n = len(observed)
     v = (observed[:, -1] - observed[:, -2]) / dt

@@ -8,13 +8,17 @@ Mode k, from the estimated position p0 and velocity v0 at the last observation (
 
 integrated with physics' `semi_implicit_step` at 0.1 s. e(v0) is v0's direction, R(theta) a rotation
 by theta (rad, counter-clockwise), s_k a speed factor, tau_k s, and g(s) = max(speed_offset +
-speed_gain s, 0) m/s the desired speed as a function of the observed one (shared by the modes). With
-`standing`, the last mode has v_d = 0 (a walker about to stop).
+speed_gain s, 0) m/s the desired speed as a function of the observed one (shared by the modes). Given
+the velocity seen BACKTEST observations earlier, two trend gains (shared) add turn_gain x the observed
+turn rate to theta_k and speed_trend_gain x the observed speed change to g. With `standing`, the last
+mode has v_d = 0 (a walker about to stop).
 
 Probabilities: each mode is tried on the observation's own end (a back-test): rolled out from the
-state estimated `BACKTEST` steps before the last observation, its distance to the observed positions
-there (rms, m) scores it: logit_k = log prior_k - rms_k^2 / (2 sigma^2). The priors and sigma are
-fitted on held-out windows (sfmnn.learn.train_modes).
+state estimated BACKTEST observations before the last one, its mean squared distance msd_k (m^2) to
+the observations after that scores it: logit_k = log prior_k(|v0|) - msd_k / (2 sigma^2), over a
+temperature, with log prior_k(s) = log_prior_k + prior_speed_k s (normalised). The priors, sigma and
+the temperature are fitted on held-out windows (sfmnn.learn.train_modes); the back-test's inputs come
+from sfmnn.predict.mode_states.
 
 Parameters (float32; names in the file): theta (K,) rad, log_speed_factor (K,), log_tau (K,) log s,
 speed (2,) = (speed_offset m/s, speed_gain), trend (2,) = (turn_gain s, speed_trend_gain s), log_prior (K,),
