@@ -174,6 +174,8 @@ def test_train_modes_command_then_inspect(tmp_path, capsys):
     assert "a mode model of 3 modes" in capsys.readouterr().out
     assert main(["train", "modes", "--data", str(out), "--out", str(tmp_path / "x.safetensors")]) == 1
     assert "--data-dir" in capsys.readouterr().err
+    assert main(["train", "modes", "--data-dir", str(data), "--resume", "--out", str(tmp_path / "x.safetensors")]) == 1
+    assert "keeps no checkpoint" in capsys.readouterr().err and not (tmp_path / "x.safetensors").exists()
 
 
 DATA = __import__("pathlib").Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "eth_ucy"

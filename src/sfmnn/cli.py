@@ -93,6 +93,8 @@ def cmd_train_modes(args) -> None:
 
     if args.data is not None:
         raise InputError("train modes reads ETH/UCY-style folders: pass --data-dir DIR, not --data")
+    if args.resume or args.checkpoint:
+        raise InputError("train modes keeps no checkpoint (a model trains in under a minute): leave out --resume and --checkpoint")
     spec = ModeSpec(args.modes, standing=args.standing)
     cfg = ModeFitConfig(seed=args.seed, **({} if args.epochs is None else {"epochs": args.epochs}))
     check_writable(args.out)
