@@ -11,7 +11,7 @@ from fixtures.synthetic_eth_ucy import write_eth_ucy
 from sfmnn.errors import DataFileError, InputError
 from sfmnn.experiments.benchmark import check_eth_ucy, evaluate_eth_ucy
 from sfmnn.experiments.metrics import mode_scores
-from sfmnn.experiments.mode_methods import ModeTableConfig, cv_sampled, mode_methods, mode_windows, predict_modes
+from sfmnn.experiments.mode_methods import ModeTableConfig, cv_sampled, mode_methods, predict_modes
 from sfmnn.learn.modes import DT, ModeModel, ModeSpec, at_times, init_params, load_modes, mode_paths, readout, save_modes
 from sfmnn.learn.train_modes import ModeFitConfig, ModeWindows, fit_modes
 
@@ -138,11 +138,18 @@ def test_the_mode_columns_on_a_tiny_benchmark(tmp_path):
         assert {"ade", "fde", "top1_ade", "top1_fde", "nll", "ece", "n"} <= set(result["scenes"]["eth"][name])
     assert set(result["scenes"]["eth"]["SFM-NN real"]) == {"ade", "fde", "n"}
     assert len(list((tmp_path / "cache").glob("modes*_loo_*_schoeller.safetensors"))) == 15
+    # straight tracks at constant speed: the filter's state is exact and the single guess starts as
+    # constant velocity (g the identity); two epochs move it little
+    assert max(row["SFM-NN real"]["ade"] for row in result["scenes"].values()) < 0.06  # 0.035 m here
     model = load_modes(next((tmp_path / "cache").glob("modes3_loo_eth_*")))
-    assert isinstance(model, ModeModel) and model.trained_on["record"]["scene"] == "eth"
-    obs = np.asarray(mode_windows(np.zeros((1, 8, 2)) + np.arange(8)[None, :, None] * [0.5, 0.0], 0.4)[0])
-    paths, probs = predict_modes(model, np.arange(8)[None, :, None] * np.array([[0.5, 0.0]]), 0.4, 12)
-    assert obs.shape == (1, 2) and paths.shape == (1, 3, 12, 2)
+    assert isinstance(model, ModeModel) and model.trained_on["scene"] == "eth"
+    said = []
+    again = mode_methods(data, "schoeller", cfg, cache=tmp_path / "cache", log=said.append)["SFM-NN modes@3"]
+    observed = np.arange(8)[None, :, None] * np.array([[0.5, 0.0]])
+    np.testing.assert_array_equal(again(observed, 0.4, "eth")[0], predict_modes(model, observed, 0.4, 12)[0])
+    assert said == []  # read from the cache, not trained again
+    paths, probs = predict_modes(model, observed, 0.4, 12)
+    assert paths.shape == (1, 3, 12, 2)
     np.testing.assert_allclose(probs.sum(axis=1), 1.0, atol=1e-9)
 
 

@@ -16,7 +16,6 @@ best-of-K ADE (a grid of 1-60 degrees).
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -24,8 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from sfmnn.data import eth_ucy
-from sfmnn.errors import DataFileError
 from sfmnn.experiments.benchmark import Method
+from sfmnn.experiments.table_methods import cached_training
 from sfmnn.learn.modes import ModeModel, ModeSpec, at_times, load_modes, mode_logits, save_modes
 from sfmnn.learn.train_modes import ModeFitConfig, ModeWindows, fit_modes
 from sfmnn.predict.mode_states import backtest_inputs
@@ -88,23 +87,6 @@ def eth_ucy_mode_windows(data_dir, scene: str, split: str, protocol: str, noise:
     return replace(windows, group=np.unique(w.source, return_inverse=True)[1].reshape(-1))
 
 
-def _cached_modes(path: Path | None, record: dict, train) -> ModeModel:
-    """A mode model from `path` if it was trained as `record` says, else train() it, stamp and save it."""
-    record = json.loads(json.dumps(record))
-    if path is not None and path.exists():
-        try:
-            model = load_modes(path)
-            if model.trained_on.get("record") == record:
-                return model
-        except DataFileError:
-            pass  # a damaged or foreign cache entry is retrained and replaced
-    model = train()
-    model = replace(model, trained_on=model.trained_on | {"record": record})
-    if path is not None:
-        save_modes(path, model)
-    return model
-
-
 def cv_sampled(observed: np.ndarray, dt: float, k: int, spread: float, horizon_steps: int) -> np.ndarray:
     """CV-S paths (N, k, horizon_steps, 2) m: the last displacement's velocity turned by k headings
     (rad), the first 0, the others N(0, spread^2) from one generator of seed 0 (N x (k - 1) draws)."""
@@ -148,7 +130,8 @@ def mode_methods(data_dir, protocol: str, cfg: ModeTableConfig = ModeTableConfig
                     return fit_modes(spec, eth_ucy_mode_windows(data_dir, scene, "train", protocol, cfg.noise),
                                      eth_ucy_mode_windows(data_dir, scene, "val", protocol, cfg.noise), cfg.fit)
 
-                model = _cached_modes(where(f"modes{spec.modes}{'s' if spec.standing else ''}_loo_{scene}_{protocol}"), record, train)
+                name_in_cache = f"modes{spec.modes}{'s' if spec.standing else ''}_loo_{scene}_{protocol}"
+                model = cached_training(where(name_in_cache), record, train, load_modes, save_modes)
                 paths, probs = predict_modes(model, observed, dt, horizon, cfg.noise)
                 return paths[:, 0] if spec.modes == 1 else (paths, probs)
 

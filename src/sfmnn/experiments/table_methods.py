@@ -70,20 +70,21 @@ def predictor_method(predictor: Predictor) -> Method:
     return predict
 
 
-def _cached(path: Path | None, record: dict, train):
-    """A baseline from `path` if it was trained as `record` says (same fit config and data), else
-    train() it, stamp it with `record` and save it there."""
+def cached_training(path: Path | None, record: dict, train, load=load_baseline, save=save_baseline):
+    """A trained model (a dataclass with a `trained_on` field: an FF/LSTM baseline by default, or
+    pass its file's load and save) from `path` if it was trained as `record` says (same config and
+    data), else train() it, stamp it with `record` and save it there."""
     record = json.loads(json.dumps(record))  # as it reads back from a file (tuples become lists)
     if path is not None and path.exists():
         try:
-            model = load_baseline(path)
+            model = load(path)
             if model.trained_on == record:
                 return model
         except DataFileError:
             pass  # a damaged or foreign cache entry is retrained and replaced
     model = replace(train(), trained_on=record)
     if path is not None:
-        save_baseline(path, model)
+        save(path, model)
     return model
 
 
@@ -106,7 +107,7 @@ def learned_methods(data_dir, cfg: TableConfig, cache: Path | None = None, log=N
             return train
 
         for name, spec in specs.items():
-            model = _cached(where(f"{spec.kind}_synthetic"), record | {"sizes": asdict(spec)}, trainer(name, spec))
+            model = cached_training(where(f"{spec.kind}_synthetic"), record | {"sizes": asdict(spec)}, trainer(name, spec))
             methods[f"{name} (synthetic)"] = lambda o, dt, scene, m=model: m.predict(o)
     if "loo" in cfg.learned:
         for name, spec in specs.items():
@@ -118,7 +119,7 @@ def learned_methods(data_dir, cfg: TableConfig, cache: Path | None = None, log=N
                     say(f"training {name} leave-one-out for {scene}")
                     return fit(spec, eth_ucy_windows(data_dir, scene, "train", cfg.protocol),
                                eth_ucy_windows(data_dir, scene, "val", cfg.protocol), cfg.fit)
-                return _cached(where(f"{spec.kind}_loo_{scene}"), record, train).predict(observed)
+                return cached_training(where(f"{spec.kind}_loo_{scene}"), record, train).predict(observed)
             methods[f"{name} (LOO)"] = per_scene
     return methods
 

@@ -173,6 +173,9 @@ def _calibration_fn(steps: int, lr: float):
     return run
 
 
+_backtest_msd = jax.jit(backtest_msd, static_argnums=(0, 6))  # (spec, params, back_p, back_v, tail, tail_mask, dt_obs)
+
+
 def _calibrate(spec: ModeSpec, config: ModeFitConfig, dt_obs: float, params, inputs, winner, group):
     """Stage 2: the priors and sigma fitted on all validation windows, then the temperature: with each
     recording left out in turn, the others fit the priors and sigma and the left-out one is scored;
@@ -182,7 +185,7 @@ def _calibrate(spec: ModeSpec, config: ModeFitConfig, dt_obs: float, params, inp
     tail, tail_mask). Returns (params, NLL on all validation windows, NLL held out)."""
     run = _calibration_fn(config.calibration_steps, config.calibration_lr)
     v0 = inputs[0]
-    msd = jax.jit(backtest_msd, static_argnums=(0, 6))(spec, params, *inputs[1:], dt_obs)
+    msd = _backtest_msd(spec, params, *inputs[1:], dt_obs)
     cal = {k: params[k] for k in CALIBRATION}
     rest = {k: v for k, v in params.items() if k not in CALIBRATION}
     fitted, nll = run(cal, rest, jnp.ones(winner.shape[0], jnp.float32), msd, v0, winner)
