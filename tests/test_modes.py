@@ -50,6 +50,21 @@ def test_a_turning_mode_turns_counter_clockwise_by_theta():
     np.testing.assert_allclose(np.diff(path[0, 0], axis=0) / DT, np.tile([0.0, 1.0], (4, 1)), atol=1e-5)
 
 
+def test_the_readout_after_4_8_s_is_the_relaxation_in_closed_form():
+    """Semi-implicit Euler: v_n = v_d + (v0 - v_d)(1 - DT/tau)^n, and the last step's displacement / DT is
+    v_48; the readout's heading and speed after 4.8 s are that vector's, for v0 = (1, 0) m/s."""
+    spec = ModeSpec(1)
+    theta, factor, tau = 0.5, 0.8, 2.0
+    params = {k: np.asarray(v) for k, v in _params(spec, theta=[theta], log_speed_factor=[math.log(factor)],
+                                                    log_tau=[math.log(tau)]).items()}
+    v_d = factor * np.array([math.cos(theta), math.sin(theta)])
+    v48 = v_d + (np.array([1.0, 0.0]) - v_d) * (1 - DT / tau) ** 48
+    (row,) = readout(spec, params)
+    assert row["heading_after_4_8_s_deg"] == pytest.approx(math.degrees(math.atan2(v48[1], v48[0])), abs=1e-3)
+    assert row["speed_after_4_8_s"] == pytest.approx(np.linalg.norm(v48), rel=1e-4)
+    assert row["turn_deg"] == pytest.approx(math.degrees(theta), abs=1e-4)
+
+
 def test_read_at_the_observation_step_is_the_rollout_itself():
     spec = ModeSpec(3)
     params = {k: jnp.asarray(v) for k, v in init_params(spec, seed=1).items()}
@@ -68,7 +83,8 @@ def _synthetic_windows(rng, n, tau, factor, noise=0.0, turn=0.0):
     future = np.asarray(at_times(spec, truth, jnp.zeros((n, 2)), jnp.asarray(v0, jnp.float32), 0.4, 12))[:, 0]
     future = future + rng.normal(0, noise, future.shape)
     z = np.zeros((n, 2))
-    return ModeWindows(z, v0, future, np.ones((n, 12), bool), z, v0, np.zeros((n, 5, 2)), np.ones((n, 5), bool), 0.4, {})
+    return ModeWindows(z, v0, future, np.ones((n, 12), bool), z, v0, np.tile([4e-4, 0.0, 0.01], (n, 1)), np.zeros((n, 5, 2)),
+                       np.ones((n, 5), bool), 0.4, {})
 
 
 def test_training_recovers_a_known_mode():
@@ -100,6 +116,27 @@ def test_training_is_reproducible_and_the_file_round_trips(tmp_path):
     (tmp_path / "bad.safetensors").write_bytes(bytes(raw))
     with pytest.raises(DataFileError):
         load_modes(tmp_path / "bad.safetensors")
+
+
+def test_a_resumed_training_is_bit_for_bit_the_uninterrupted_one(tmp_path):
+    """3 epochs with a checkpoint, then resumed to 6: the same parameters as 6 epochs in one go; a
+    checkpoint of another config is refused by name."""
+    from sfmnn.learn.train_modes import checkpoint_epoch
+
+    rng = np.random.default_rng(2)
+    train, val = (_synthetic_windows(rng, n, 3.0, 0.8) for n in (600, 200))
+    cfg = ModeFitConfig(epochs=6, patience=10, calibration_steps=20, seed=1)
+    whole = fit_modes(ModeSpec(3), train, val, cfg)
+    ckpt = tmp_path / "m.checkpoint"
+    fit_modes(ModeSpec(3), train, val, ModeFitConfig(epochs=3, patience=10, calibration_steps=20, seed=1), checkpoint=ckpt)
+    assert checkpoint_epoch(ckpt) == 3
+    ran = []
+    resumed = fit_modes(ModeSpec(3), train, val, cfg, progress=lambda epoch, *_: ran.append(epoch), checkpoint=ckpt, resume=True)
+    assert ran == [4, 5, 6] and checkpoint_epoch(ckpt) == 6 and resumed.metrics["epochs_run"] == 6
+    for k in whole.params:
+        np.testing.assert_array_equal(resumed.params[k], whole.params[k])
+    with pytest.raises(InputError, match="another training.*lr"):
+        fit_modes(ModeSpec(3), train, val, ModeFitConfig(epochs=6, patience=10, lr=0.01), checkpoint=ckpt, resume=True)
 
 
 def test_mode_scores_on_a_hand_case():
@@ -181,8 +218,10 @@ def test_train_modes_command_then_inspect(tmp_path, capsys):
     assert "a mode model of 3 modes" in capsys.readouterr().out
     assert main(["train", "modes", "--data", str(out), "--out", str(tmp_path / "x.safetensors")]) == 1
     assert "--data-dir" in capsys.readouterr().err
-    assert main(["train", "modes", "--data-dir", str(data), "--resume", "--out", str(tmp_path / "x.safetensors")]) == 1
-    assert "keeps no checkpoint" in capsys.readouterr().err and not (tmp_path / "x.safetensors").exists()
+    assert "after 4.8 s heading" in capsys.readouterr().out if main(["inspect", str(out)]) == 0 else False
+    (tmp_path / "x.safetensors.checkpoint").write_bytes(b"left over")
+    assert main(["train", "modes", "--data-dir", str(data), "--out", str(tmp_path / "x.safetensors")]) == 1
+    assert "pass --resume" in capsys.readouterr().err and not (tmp_path / "x.safetensors").exists()
 
 
 DATA = __import__("pathlib").Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "eth_ucy"

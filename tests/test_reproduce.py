@@ -9,7 +9,7 @@ import pytest
 from fixtures.synthetic_eth_ucy import SCENES, write_eth_ucy
 
 from sfmnn.cli import main
-from sfmnn.experiments import reproduce, table_methods
+from sfmnn.experiments import mode_methods, reproduce, table_methods
 from sfmnn.experiments.learned_baselines import load_baseline
 
 
@@ -48,9 +48,11 @@ def test_table_stage_scores_every_method_on_both_protocols(tmp_path, models, mon
     data = write_eth_ucy(tmp_path / "data", LENGTHS, bend=BEND)
     loo_only = partial(table_methods.TableConfig, learned=("loo",))  # the synthetic-data baselines cost 30 s more
     monkeypatch.setattr(table_methods, "TableConfig", loo_only)
+    few_modes = partial(mode_methods.ModeTableConfig, columns=("SFM-NN modes@3", "CV-S@3"))  # modes@20 and real: the same code
+    monkeypatch.setattr(mode_methods, "ModeTableConfig", few_modes)
     out, summary, log = tmp_path / "r", {}, []
     lines = reproduce._table_section(out, {"net1-paper": models["net1"], "net1": models["net1"]}, True, data, summary, log.append)
-    columns = {"CV", "CA", "FF (LOO)", "LSTM (LOO)", "SFM-NN paper", "SFM-NN default"}
+    columns = {"CV", "CA", "FF (LOO)", "LSTM (LOO)", "SFM-NN paper", "SFM-NN default", "SFM-NN modes@3", "CV-S@3"}
     assert set(summary["table"]) == {"schoeller", "sgan"}
     for protocol, min_future in (("schoeller", 2), ("sgan", 12)):
         result = summary["table"][protocol]
@@ -67,7 +69,15 @@ def test_table_stage_scores_every_method_on_both_protocols(tmp_path, models, mon
                 assert np.isfinite(values).all() and result["average"][name][m] == pytest.approx(np.mean(values))
         assert f"Protocol `{protocol}`" in "\n".join(lines)
     assert sorted(p.name for p in out.glob("table_*.md")) == ["table_schoeller.md", "table_sgan.md"]
-    cached = sorted((out / "models").glob("*.safetensors"))
+    report = "\n".join(lines)
+    for protocol in ("schoeller", "sgan"):
+        for figure in (f"modes_modes3_{protocol}.png", f"reliability_modes3_{protocol}.png"):
+            assert f"]({figure})" in report and (out / figure).read_bytes()[:4] == b"\x89PNG"
+        top1 = summary["table"][protocol]["average"]["SFM-NN modes@3"]["top1_accuracy"]
+        assert "| SFM-NN modes@3 |" in report and f"| {top1:.3f} |" in report
+    assert len(list((out / "models").glob("modes3_loo_*.safetensors"))) == 10  # 5 scenes x 2 protocols
+    cached = sorted((out / "models").glob("[fl]*.safetensors"))
     assert [p.name for p in cached] == sorted(f"{k}_loo_{s}.safetensors" for k in ("ff", "lstm") for s in SCENES)
     assert {load_baseline(p).trained_on["fit"]["epochs"] for p in cached} == {3}  # quick trains 3 epochs
-    assert sum("leave-one-out" in msg for msg in log) == 10  # trained once, reused by the second protocol
+    assert sum("leave-one-out" in msg and "modes" not in msg for msg in log) == 10  # trained once, reused by the second protocol
+    assert sum("modes@3 leave-one-out" in msg for msg in log) == 10  # a mode model per scene and protocol

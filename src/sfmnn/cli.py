@@ -88,27 +88,32 @@ def cmd_train_modes(args) -> None:
     from sfmnn.experiments.mode_methods import eth_ucy_mode_windows
     from sfmnn.files import check_writable
     from sfmnn.learn.modes import ModeSpec, readout, save_modes
-    from sfmnn.learn.train_modes import ModeFitConfig, fit_modes
+    from sfmnn.learn.train_modes import ModeFitConfig, checkpoint_epoch, fit_modes
     from sfmnn.predict.state_estimate import TrackingNoise
 
     if args.data is not None:
         raise InputError("train modes reads ETH/UCY-style folders: pass --data-dir DIR, not --data")
-    if args.resume or args.checkpoint:
-        raise InputError("train modes keeps no checkpoint (a model trains in under a minute): leave out --resume and --checkpoint")
     spec = ModeSpec(args.modes, standing=args.standing)
     cfg = ModeFitConfig(seed=args.seed, **({} if args.epochs is None else {"epochs": args.epochs}))
     check_writable(args.out)
+    checkpoint = args.checkpoint or args.out.with_name(args.out.name + ".checkpoint")
+    if checkpoint.resolve() == args.out.resolve():
+        raise InputError(f"--out {args.out} and --checkpoint {checkpoint} must be two different files")
+    if checkpoint.exists() and not args.resume:
+        raise InputError(f"checkpoint {checkpoint} exists from an interrupted run: pass --resume to continue it, or delete it")
     data_dir = resolve_data_dir(args.data_dir)
     scenes = None if args.fold == "all" else (args.fold,)  # None: all five, each file once
     check_eth_ucy(data_dir, args.protocol, **({} if scenes is None else {"scenes": scenes}), splits=("train", "val"))
     train, val = (eth_ucy_mode_windows(data_dir, args.fold, split, args.protocol, TrackingNoise()) for split in ("train", "val"))
-    update, close = _progress(args, cfg.epochs, f"train {args.modes} modes", unit="epoch")
+    done = checkpoint_epoch(checkpoint) if args.resume else 0
+    update, close = _progress(args, cfg.epochs, f"train {args.modes} modes", unit="epoch", initial=done)
     start = time.perf_counter()
     try:
-        model = fit_modes(spec, train, val, cfg, progress=lambda *report: update(1))
+        model = fit_modes(spec, train, val, cfg, progress=lambda *report: update(1), checkpoint=checkpoint, resume=args.resume)
     finally:
         close()
     save_modes(args.out, model)
+    checkpoint.unlink(missing_ok=True)
     rows = readout(spec, model.params)
     summary = {"path": str(args.out), "modes": args.modes, "fold": args.fold, "protocol": args.protocol,
                "seconds": time.perf_counter() - start, "metrics": model.metrics, "readout": rows}
@@ -190,15 +195,20 @@ def _plural(n: int, word: str) -> str:
 
 
 def _modes_text(path: Path, model) -> str:
-    from sfmnn.learn.modes import readout
+    from sfmnn.learn.modes import BACKTEST, filter_readout, readout
 
     rows = readout(model.spec, model.params)
-    speed = model.params["speed"]
-    lines = [f"{path.name}: a mode model of {_plural(model.spec.modes, 'mode')} (sfmnn.learn.modes), most probable first",
+    speed, f = model.params["speed"], filter_readout(model.params)
+    lines = [f"{path.name}: a mode model of {_plural(model.spec.modes, 'mode')} (sfmnn.learn.modes), most probable first, "
+             "for a walker observed at 1 m/s",
              f"desired speed g(s) = max({speed[0]:.3f} m/s + {speed[1]:.3f} s, 0) at observed speed s, times each mode's factor"]
     for r in rows:
-        what = "stands (v_d = 0)" if r["standing"] else f"turns {r['turn_deg']:+.1f} deg, v_d {r['desired_speed_at_1_m_s']:.2f} m/s at 1 m/s"
-        lines.append(f"  mode {r['mode']:2d}: {what}, tau {r['tau_s']:.2f} s, prior at 1 m/s {r['prior_at_1_m_s']:.3f}")
+        what = "stands (v_d = 0)" if r["standing"] else f"v_d turned {r['turn_deg']:+.1f} deg, {r['desired_speed_at_1_m_s']:.2f} m/s"
+        lines.append(f"  mode {r['mode']:2d}: {what}, tau {r['tau_s']:.2f} s; after 4.8 s heading {r['heading_after_4_8_s_deg']:+.1f} deg "
+                     f"at {r['speed_after_4_8_s']:.2f} m/s; prior {r['prior_at_1_m_s']:.3f}")
+    lines.append(f"probabilities: GPB1 filter over the last {BACKTEST} observations, noise {f['obs_noise_m']:.2f} m and "
+                 f"{f['accel_noise_m_s2']:.2f} m/s^2, temperature {f['temperature']:.2f}; priors change with speed up to "
+                 f"{f['prior_speed_cap_m_s']:.2f} m/s")
     return "\n".join(lines)
 
 
@@ -208,10 +218,11 @@ def cmd_inspect(args) -> None:
 
     path = _model_file(args.model)
     if file_kind(path) == "modes":
-        from sfmnn.learn.modes import load_modes, readout
+        from sfmnn.learn.modes import filter_readout, load_modes, readout
 
         model = load_modes(path)
-        _emit(args, {"kind": "modes", "modes": readout(model.spec, model.params), "metrics": model.metrics,
+        _emit(args, {"kind": "modes", "modes": readout(model.spec, model.params), "filter": filter_readout(model.params),
+                     "metrics": model.metrics,
                      "trained_on": model.trained_on}, _modes_text(path, model))
         return
     info = describe(path)
@@ -282,6 +293,10 @@ def cmd_evaluate(args) -> None:
     result = evaluate_eth_ucy(data_dir, methods, protocol=args.protocol, eth_true_time=args.eth_true_time)
     if args.out:
         write_tables(result, args.out)
+        if args.modes:
+            from sfmnn.experiments.mode_figures import mode_figures
+
+            mode_figures(data_dir, methods, args.protocol, args.out, args.eth_true_time)
     _emit(args, result | {"reference": {"source": "paper Table I (quoted, not measured)", "table": PAPER_TABLE}},
           markdown_table(result))
 

@@ -141,12 +141,29 @@ def mode_scores(
     rows = np.arange(len(ade_k))
     top = np.argmax(probabilities, axis=1)
     best = np.argmin(ade_k, axis=1)
-    confidence = probabilities[rows, top]
     correct = top == best
-    which = np.minimum((confidence * bins).astype(int), bins - 1)
-    ece = sum(abs(correct[which == b].mean() - confidence[which == b].mean()) * (which == b).mean()
-              for b in range(bins) if (which == b).any())
+    table = _reliability_bins(probabilities[rows, top], correct, bins)
+    ece = float(np.nansum(np.abs(table["accuracy"] - table["confidence"]) * table["count"]) / len(rows))
     return {"ade": float(ade_k.min(axis=1).mean()), "fde": float(fde_k.min(axis=1).mean()),
             "top1_ade": float(ade_k[rows, top].mean()), "top1_fde": float(fde_k[rows, top].mean()),
             "top1_accuracy": float(correct.mean()),
-            "nll": float(-np.log(np.maximum(probabilities[rows, best], 1e-300)).mean()), "ece": float(ece)}
+            "nll": float(-np.log(np.maximum(probabilities[rows, best], 1e-300)).mean()), "ece": ece}
+
+
+def top1_reliability(predicted: np.ndarray, probabilities: np.ndarray, truth: np.ndarray, mask: np.ndarray | None = None,
+                     bins: int = 10) -> dict[str, np.ndarray]:
+    """The reliability diagram behind `mode_scores`' ece: per equal-width bin of the top-1 probability,
+    the mean probability ("confidence"), how often the top mode is the one best in ADE ("accuracy";
+    NaN where the bin is empty) and the number of windows ("count"), each (bins,)."""
+    ade_k, _ = _per_mode(predicted, truth, mask)
+    rows = np.arange(len(ade_k))
+    top = np.argmax(probabilities, axis=1)
+    return _reliability_bins(np.asarray(probabilities, float)[rows, top], top == np.argmin(ade_k, axis=1), bins)
+
+
+def _reliability_bins(confidence: np.ndarray, correct: np.ndarray, bins: int) -> dict[str, np.ndarray]:
+    which = np.minimum((confidence * bins).astype(int), bins - 1)
+    count = np.bincount(which, minlength=bins).astype(float)
+    with np.errstate(invalid="ignore"):
+        return {"confidence": np.bincount(which, confidence, bins) / count, "accuracy": np.bincount(which, correct.astype(float), bins) / count,
+                "count": count}

@@ -27,8 +27,9 @@ from sfmnn.experiments.benchmark import Method
 from sfmnn.experiments.table_methods import cached_training
 from sfmnn.learn.modes import ModeModel, ModeSpec, at_times, load_modes, mode_logits, save_modes
 from sfmnn.learn.train_modes import ModeFitConfig, ModeWindows, fit_modes
-from sfmnn.predict.mode_states import backtest_inputs
+from sfmnn.predict.mode_states import filter_inputs
 from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights
+from sfmnn.version import __version__
 
 MODE_COLUMNS = {"SFM-NN real": ModeSpec(1), "SFM-NN modes@3": ModeSpec(3), "SFM-NN modes@20": ModeSpec(20, standing=True)}
 CV_S_COLUMNS = {"CV-S@3": 3, "CV-S@20": 20}
@@ -54,13 +55,13 @@ def mode_windows(observed: np.ndarray, dt: float, future: np.ndarray | None = No
     last = observed[:, -1]
     rel = observed - last[:, None]
     wp, wv, _ = kalman_weights((np.arange(t, dtype=np.float64) * dt)[None], np.ones((1, t), bool), noise)
-    back_p, back_v, tail, tail_mask = backtest_inputs(rel, dt, noise)
+    back_p, back_v, back_cov, tail, tail_mask = filter_inputs(rel, dt, noise)
     if future is None:
         future, mask = np.zeros((n, 1, 2)), np.zeros((n, 1), bool)
     windows = ModeWindows(
         p0=np.einsum("t,ntc->nc", wp[0], rel), v0=np.einsum("t,ntc->nc", wv[0], rel),
         future=np.asarray(future, np.float64) - last[:, None], mask=np.asarray(mask, bool),
-        back_p=back_p, back_v=back_v, tail=tail, tail_mask=tail_mask, dt_obs=float(dt), origin=origin or {})
+        back_p=back_p, back_v=back_v, back_cov=back_cov, tail=tail, tail_mask=tail_mask, dt_obs=float(dt), origin=origin or {})
     return last, windows
 
 
@@ -70,9 +71,9 @@ def predict_modes(model: ModeModel, observed: np.ndarray, dt: float, horizon_ste
     observed positions (N, T, 2) m at dt s."""
     last, w = mode_windows(observed, dt, noise=noise)
     params = {k: jnp.asarray(v) for k, v in model.params.items()}
-    a = {k: jnp.asarray(getattr(w, k), jnp.float32) for k in ("p0", "v0", "back_p", "back_v", "tail", "tail_mask")}
+    a = {k: jnp.asarray(getattr(w, k), jnp.float32) for k in ("p0", "v0", "back_p", "back_v", "back_cov", "tail", "tail_mask")}
     paths = np.asarray(at_times(model.spec, params, a["p0"], a["v0"], float(dt), horizon_steps, a["back_v"]), np.float64)
-    logp = np.asarray(mode_logits(model.spec, params, a["v0"], a["back_p"], a["back_v"], a["tail"], a["tail_mask"], float(dt)),
+    logp = np.asarray(mode_logits(model.spec, params, a["v0"], a["back_p"], a["back_v"], a["back_cov"], a["tail"], a["tail_mask"], float(dt)),
                       np.float64)
     probs = np.exp(logp - logp.max(axis=1, keepdims=True))
     return last[:, None, None] + paths, probs / probs.sum(axis=1, keepdims=True)
@@ -120,9 +121,10 @@ def mode_methods(data_dir, protocol: str, cfg: ModeTableConfig = ModeTableConfig
     for name in cfg.columns:
         if name in MODE_COLUMNS:
             spec = MODE_COLUMNS[name]
+            trained: dict[str, ModeModel] = {}  # scene -> model, so that asking again neither loads nor trains
 
-            def predict(observed, dt, scene, spec=spec, name=name):
-                record = {"fit": asdict(cfg.fit), "noise": asdict(cfg.noise), "data": "eth_ucy leave-one-out",
+            def predict(observed, dt, scene, spec=spec, name=name, trained=trained):
+                record = {"sfmnn": __version__, "fit": asdict(cfg.fit), "noise": asdict(cfg.noise), "data": "eth_ucy leave-one-out",
                           "scene": scene, "protocol": protocol, "modes": spec.modes, "standing": spec.standing}
 
                 def train():
@@ -130,9 +132,10 @@ def mode_methods(data_dir, protocol: str, cfg: ModeTableConfig = ModeTableConfig
                     return fit_modes(spec, eth_ucy_mode_windows(data_dir, scene, "train", protocol, cfg.noise),
                                      eth_ucy_mode_windows(data_dir, scene, "val", protocol, cfg.noise), cfg.fit)
 
-                name_in_cache = f"modes{spec.modes}{'s' if spec.standing else ''}_loo_{scene}_{protocol}"
-                model = cached_training(where(name_in_cache), record, train, load_modes, save_modes)
-                paths, probs = predict_modes(model, observed, dt, horizon, cfg.noise)
+                if scene not in trained:
+                    name_in_cache = f"modes{spec.modes}{'s' if spec.standing else ''}_loo_{scene}_{protocol}"
+                    trained[scene] = cached_training(where(name_in_cache), record, train, load_modes, save_modes)
+                paths, probs = predict_modes(trained[scene], observed, dt, horizon, cfg.noise)
                 return paths[:, 0] if spec.modes == 1 else (paths, probs)
 
             methods[name] = predict

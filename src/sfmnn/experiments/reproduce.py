@@ -18,11 +18,13 @@ from sfmnn.files import atomic_write
 from sfmnn.learn.model import Model, load_model, save_model
 from sfmnn.learn.recipes import RECIPES, cli_commands, data_stem
 from sfmnn.learn.train import train
+from sfmnn.learn.train_modes import ModeFitConfig
 from sfmnn.version import __version__
 from sfmnn.world.scenes import make_scene
 
 QUICK_SIMS = {"open": 200, "cross": 300, "hallway": 60}
 QUICK_EPOCHS = 20
+QUICK_MODE_FIT = ModeFitConfig(epochs=3, calibration_steps=50)  # the mode models of a quick run's table
 DATASETS = {  # file stem -> (scene, how its SimConfig differs from the default)
     "open": ("open", {}),
     "open-walking": ("open", {"initial": "walking"}),
@@ -155,8 +157,10 @@ def _goals_section(out: Path, model: Model, quick: bool, summary: dict, say) -> 
 def _table_section(out: Path, models: dict, quick: bool, data_dir, summary: dict, say) -> list[str]:
     """Table I for both protocols, or a note on how to get the data."""
     from sfmnn.data.download import resolve_data_dir
-    from sfmnn.experiments.benchmark import evaluate_eth_ucy, markdown_table, write_tables
+    from sfmnn.experiments.benchmark import check_eth_ucy, evaluate_eth_ucy, markdown_table, write_tables
     from sfmnn.experiments.learned_baselines import FitConfig
+    from sfmnn.experiments.mode_figures import mode_figures
+    from sfmnn.experiments.mode_methods import ModeTableConfig, mode_methods
     from sfmnn.experiments.table_methods import TableConfig, table_methods
     from sfmnn.predict.predictor import Predictor
 
@@ -167,18 +171,35 @@ def _table_section(out: Path, models: dict, quick: bool, data_dir, summary: dict
         return [f"Not run: {exc}.", "", "Then: `sfmnn reproduce --out DIR --data-dir DATA` or "
                 "`sfmnn evaluate eth-ucy --data-dir DATA`.", ""]
     cfg = TableConfig(fit=FitConfig(epochs=3) if quick else FitConfig())
+    mode_cfg = ModeTableConfig(fit=QUICK_MODE_FIT) if quick else ModeTableConfig()
     columns = {"SFM-NN paper": models["net1-paper"], "SFM-NN default": Predictor(models["net1"])}
     lines, summary["table"] = [], {}
+    for protocol in ("schoeller", "sgan"):  # every file read and every split checked before anything trains
+        check_eth_ucy(folder, protocol)
     for protocol in ("schoeller", "sgan"):
         say(f"ETH/UCY table, protocol {protocol}")
         start = time.perf_counter()
         methods = table_methods(folder, columns, cfg, cache=out / "models", log=say)
-        result = evaluate_eth_ucy(folder, methods, protocol=protocol)
+        modes = mode_methods(folder, protocol, mode_cfg, cache=out / "models", log=say)
+        result = evaluate_eth_ucy(folder, methods | modes, protocol=protocol)
         write_tables(result, out)
         summary["table"][protocol] = result
+        figures = mode_figures(folder, modes, protocol, out)
         lines += [f"Protocol `{protocol}` ({time.perf_counter() - start:.0f} s). SFM-NN columns: "
                   "`models/net1-paper.safetensors` rolled out from the paper's input (the last 0.9 s resampled), "
-                  "and `models/net1.safetensors` through the Predictor (its state estimate and input rules). Command: "
+                  "`models/net1.safetensors` through the Predictor (its state estimate and input rules), and the mode "
+                  "models (`SFM-NN real`, `modes@K`, trained leave-one-out on the real walkers: docs/eth-ucy.md). Command: "
                   f"`sfmnn evaluate eth-ucy --data-dir DATA --protocol {protocol} --paper-model models/net1-paper.safetensors "
-                  f"--model models/net1.safetensors --baseline-epochs {cfg.fit.epochs} --out .`", "", markdown_table(result), ""]
+                  f"--model models/net1.safetensors --baseline-epochs {cfg.fit.epochs} --cache models --out .`", "", markdown_table(result), "",
+                  _mode_lines(result), ""]
+        lines += [f"![{name}]({name})" for name in figures] + [""]
     return lines
+
+
+def _mode_lines(result: dict) -> str:
+    """The mode columns' probability scores (averages over the scenes) as a small table."""
+    rows = [(name, v) for name, v in result["average"].items() if "nll" in v]
+    lines = ["| mode column | best-of-K ADE / FDE | top-1 ADE / FDE | top-1 accuracy | NLL | ECE |", "|---|---|---|---|---|---|"]
+    lines += [f"| {name} | {v['ade']:.3f} / {v['fde']:.3f} | {v['top1_ade']:.3f} / {v['top1_fde']:.3f} | {v['top1_accuracy']:.3f} | "
+              f"{v['nll']:.3f} | {v['ece']:.3f} |" for name, v in rows]
+    return "\n".join(lines)

@@ -13,16 +13,22 @@ the velocity seen BACKTEST observations earlier, two trend gains (shared) add tu
 turn rate to theta_k and speed_trend_gain x the observed speed change to g. With `standing`, the last
 mode has v_d = 0 (a walker about to stop).
 
-Probabilities: each mode is tried on the observation's own end (a back-test): rolled out from the
-state estimated BACKTEST observations before the last one, its mean squared distance msd_k (m^2) to
-the observations after that scores it: logit_k = log prior_k(|v0|) - msd_k / (2 sigma^2), over a
-temperature, with log prior_k(s) = log_prior_k + prior_speed_k s (normalised). The priors, sigma and
-the temperature are fitted on held-out windows (sfmnn.learn.train_modes); the back-test's inputs come
-from sfmnn.predict.mode_states.
+Probabilities: the paper's GPB1 filter (sfmnn.learn.gpb1, the goal estimator's cycle) with the modes
+as its hypotheses, over the observation's own end: from the state (and its covariance) estimated
+BACKTEST observations before the last one, mode k's law a_k = (v_d,k(v) - v) / tau_k, evaluated at
+the merged estimate v before each following observation (as the goal estimator evaluates its force
+model), predicts that observation, and the innovations' likelihoods update the probabilities
+(uniform to start, modes do not switch within the 2 s). Then
+logit_k = log prior_k(|v0|) + log mu_k, over a temperature, with log prior_k(s) = log_prior_k +
+prior_speed_k min(s, cap) (normalised): above the cap (m/s) the priors stop changing, so a scene of
+faster walkers than the fit saw (ETH read at 0.4 s, SOURCE.md) is not extrapolated into
+overconfidence. The priors, the cap, the filter's noise (observation, acceleration) and the
+temperature are fitted on held-out windows (sfmnn.learn.train_modes); the filter's inputs come from
+sfmnn.predict.mode_states.
 
 Parameters (float32; names in the file): theta (K,) rad, log_speed_factor (K,), log_tau (K,) log s,
 speed (2,) = (speed_offset m/s, speed_gain), trend (2,) = (turn_gain s, speed_trend_gain s), log_prior (K,),
-prior_speed (K,) s/m, log_sigma (1,) log m, log_temperature (1,).
+prior_speed (K,) s/m, prior_speed_cap (1,) m/s, log_obs_noise (1,) log m, log_accel_noise (1,) log m/s^2, log_temperature (1,).
 """
 
 from __future__ import annotations
@@ -36,10 +42,11 @@ import numpy as np
 
 from sfmnn import files
 from sfmnn.errors import DataFileError, InputError
+from sfmnn.learn import gpb1
 from sfmnn.world.physics import semi_implicit_step
 
 KIND = "modes"  # the sfmnn file kind of a mode model
-VERSION = 1
+VERSION = 2  # 2: probabilities from the GPB1 filter (version 1 scored an open-loop back-test)
 DT = 0.1  # s, the rollout's integration step
 BACKTEST = 5  # observed steps the probabilities are scored on (2 s at the benchmark's 0.4 s)
 MAX_MODES = 64
@@ -63,12 +70,12 @@ def param_shapes(spec: ModeSpec) -> dict[str, tuple[int, ...]]:
     """Name -> shape of every parameter."""
     k = spec.modes
     return {"theta": (k,), "log_speed_factor": (k,), "log_tau": (k,), "speed": (2,), "trend": (2,), "log_prior": (k,),
-            "prior_speed": (k,), "log_sigma": (1,), "log_temperature": (1,)}
+            "prior_speed": (k,), "prior_speed_cap": (1,), "log_obs_noise": (1,), "log_accel_noise": (1,), "log_temperature": (1,)}
 
 
 def init_params(spec: ModeSpec, seed: int = 0) -> dict[str, np.ndarray]:
     """Starting values: headings spread symmetrically (wider for more modes), speed factors around 1,
-    tau 4 s, g the identity, uniform priors, sigma 0.1 m; a seeded jitter breaks ties between modes."""
+    tau 4 s, g the identity, uniform priors, the filter's noise 5 cm and 0.5 m/s^2; a seeded jitter breaks ties between modes."""
     k = spec.modes
     walking = k - int(spec.standing)
     spread = min(math.pi, math.radians(10.0) * (walking - 1))
@@ -81,7 +88,8 @@ def init_params(spec: ModeSpec, seed: int = 0) -> dict[str, np.ndarray]:
     return {"theta": theta.astype(np.float32), "log_speed_factor": np.log(factor).astype(np.float32),
             "log_tau": np.full(k, math.log(4.0), np.float32), "speed": np.array([0.0, 1.0], np.float32),
             "trend": np.zeros(2, np.float32),
-            "log_prior": np.zeros(k, np.float32), "prior_speed": np.zeros(k, np.float32), "log_sigma": np.full(1, math.log(0.1), np.float32),
+            "log_prior": np.zeros(k, np.float32), "prior_speed": np.zeros(k, np.float32), "prior_speed_cap": np.full(1, 3.0, np.float32),
+            "log_obs_noise": np.full(1, math.log(0.05), np.float32), "log_accel_noise": np.full(1, math.log(0.5), np.float32),
             "log_temperature": np.zeros(1, np.float32)}
 
 
@@ -139,47 +147,83 @@ def at_times(spec: ModeSpec, params, p0, v0, dt_obs: float, count: int, back_v=N
     return (1 - w) * path[:, :, left] + w * path[:, :, right]
 
 
-def backtest_msd(spec: ModeSpec, params, back_p, back_v, tail, tail_mask, dt_obs: float):
-    """The back-test (N, K) m^2: each mode rolled out from the state (back_p, back_v) (N, 2) estimated
-    BACKTEST observed steps before the last, its mean squared distance to the observed positions
-    there, tail (N, BACKTEST, 2) m (tail_mask (N, BACKTEST): which exist; none: 0), dt_obs s apart."""
-    path = at_times(spec, params, back_p, back_v, dt_obs, BACKTEST)
-    sq = jnp.sum((path - tail[:, None]) ** 2, axis=-1)  # (N, K, BACKTEST)
-    m = tail_mask[:, None].astype(sq.dtype)
-    return jnp.sum(sq * m, axis=-1) / jnp.maximum(jnp.sum(m, axis=-1), 1.0)
+def filter_evidence(spec: ModeSpec, params, back_p, back_v, back_cov, tail, tail_mask, dt_obs: float):
+    """The GPB1 filter's log mode probabilities (N, K) (module docstring): from the state (back_p,
+    back_v) (N, 2) m, m/s estimated BACKTEST observed steps before the last, with covariance back_cov
+    (N, 3) = (pp, pv, vv) per axis (m^2, m^2/s, m^2/s^2), over the observations after it, tail
+    (N, BACKTEST, 2) m dt_obs s apart (tail_mask (N, BACKTEST): which exist; none: uniform), starting
+    uniform. The filter's noise: params "log_obs_noise" and "log_accel_noise"."""
+    F, G, Q1 = (jnp.asarray(m, jnp.float32) for m in gpb1.motion_matrices(dt_obs))
+    Q = jnp.exp(2 * params["log_accel_noise"][0]) * Q1
+    R = jnp.exp(2 * params["log_obs_noise"][0]) * jnp.eye(2)
+    inv_tau = jnp.exp(-params["log_tau"])[None, :, None]
+    pp, pv, vv = back_cov[:, 0], back_cov[:, 1], back_cov[:, 2]
+    block = jnp.stack([jnp.stack([pp, pv], -1), jnp.stack([pv, vv], -1)], -2)  # (N, 2, 2) per axis
+    P = jnp.einsum("nab,ij->naibj", block, jnp.eye(2)).reshape(-1, 4, 4)  # [p_x, p_y, v_x, v_y]
+    x = jnp.concatenate([back_p, back_v], axis=-1)
+    log_mu = jnp.full((back_p.shape[0], spec.modes), -math.log(spec.modes), back_p.dtype)
+
+    def step(carry, obs):
+        x, P, log_mu = carry
+        z, seen = obs
+        v = x[:, 2:]
+        a = (desired_velocity(spec, params, v) - v[:, None]) * inv_tau  # every mode's law at the merged state
+        x_modes, P_upd, log_post, _ = gpb1.update(x, P, log_mu, a, z, F, G, Q, R)
+        x_new, P_new = gpb1.merge(jnp.exp(log_post), x_modes, P_upd)
+        return (jnp.where(seen[:, None], x_new, x), jnp.where(seen[:, None, None], P_new, P),
+                jnp.where(seen[:, None], log_post, log_mu)), None
+
+    (_, _, log_mu), _ = jax.lax.scan(step, (x, P, log_mu), (jnp.swapaxes(tail, 0, 1), jnp.swapaxes(tail_mask, 0, 1)))
+    return log_mu
 
 
-def logits_from_backtest(params, msd, v0):
-    """Log-probabilities (N, K) (normalised) of the modes from the back-test msd (N, K) m^2 and the
-    estimated velocity v0 (N, 2) m/s: log prior_k(|v0|) - msd_k / (2 sigma^2), over the temperature."""
-    speed = jnp.sqrt(jnp.sum(v0 * v0, axis=-1) + 1e-12)[:, None]  # m/s, the estimated speed now
-    prior = params["log_prior"][None] + params["prior_speed"][None] * speed
-    logits = jax.nn.log_softmax(prior, axis=-1) - msd / (2 * jnp.exp(2 * params["log_sigma"][0]))
-    return jax.nn.log_softmax(logits * jnp.exp(-params["log_temperature"][0]), axis=-1)
+def logits_from_evidence(params, log_mu, v0):
+    """Log-probabilities (N, K) (normalised) from the filter's log_mu (N, K) and the estimated velocity
+    now v0 (N, 2) m/s: log prior_k(min(|v0|, cap)) + log_mu_k, over the temperature."""
+    speed = jnp.minimum(jnp.sqrt(jnp.sum(v0 * v0, axis=-1) + 1e-12), params["prior_speed_cap"][0])[:, None]  # m/s
+    prior = jax.nn.log_softmax(params["log_prior"][None] + params["prior_speed"][None] * speed, axis=-1)
+    return jax.nn.log_softmax((prior + log_mu) * jnp.exp(-params["log_temperature"][0]), axis=-1)
 
 
-def mode_logits(spec: ModeSpec, params, v0, back_p, back_v, tail, tail_mask, dt_obs: float):
-    """Log-probabilities (N, K) of the modes (module docstring): `logits_from_backtest` of `backtest_msd`."""
-    return logits_from_backtest(params, backtest_msd(spec, params, back_p, back_v, tail, tail_mask, dt_obs), v0)
+def mode_logits(spec: ModeSpec, params, v0, back_p, back_v, back_cov, tail, tail_mask, dt_obs: float):
+    """Log-probabilities (N, K) of the modes: `logits_from_evidence` of `filter_evidence` (same arguments)."""
+    return logits_from_evidence(params, filter_evidence(spec, params, back_p, back_v, back_cov, tail, tail_mask, dt_obs), v0)
+
+
+READOUT_HORIZON = 48  # rollout steps (4.8 s) of the readout's "after" columns
 
 
 def readout(spec: ModeSpec, params) -> list[dict]:
-    """Every mode in physical units, most probable first: heading change (deg), speed factor, desired
-    speed of a walker observed at 1 m/s (m/s), tau (s) and prior probability at 1 m/s (before the
-    back-test's evidence)."""
+    """Every mode in physical units, most probable first: heading change of its desired velocity
+    (deg), speed factor, desired speed of a walker observed at 1 m/s (m/s), tau (s), prior probability
+    at 1 m/s (before the filter's evidence), and what the mode does to that walker in 4.8 s: heading
+    change and speed then (a mode of long tau turns only part of its way)."""
     p = {k: np.asarray(v, np.float64) for k, v in params.items()}
     factor = np.exp(p["log_speed_factor"])
     if spec.standing:
         factor[-1] = 0.0
-    logit = p["log_prior"] + p["prior_speed"] * 1.0  # the priors of a walker at 1 m/s
+    logit = p["log_prior"] + p["prior_speed"] * min(1.0, p["prior_speed_cap"][0])  # the priors of a walker at 1 m/s
     prior = np.exp(logit - logit.max())
     prior /= prior.sum()
     g1 = max(p["speed"][0] + p["speed"][1], 0.0)
+    path = np.asarray(mode_paths(spec, {k: jnp.asarray(v, jnp.float32) for k, v in params.items()}, jnp.zeros((1, 2)),
+                                 jnp.array([[1.0, 0.0]]), READOUT_HORIZON), np.float64)[0]  # (K, steps, 2)
+    v_end = (path[:, -1] - path[:, -2]) / DT
+    speed_end = np.linalg.norm(v_end, axis=-1)
     rows = [{"mode": k, "turn_deg": float(np.degrees(p["theta"][k])) if factor[k] > 0 else 0.0,
              "speed_factor": float(factor[k]), "desired_speed_at_1_m_s": float(factor[k] * g1),
-             "tau_s": float(np.exp(p["log_tau"][k])), "prior_at_1_m_s": float(prior[k]), "standing": bool(factor[k] == 0)}
+             "tau_s": float(np.exp(p["log_tau"][k])), "prior_at_1_m_s": float(prior[k]), "standing": bool(factor[k] == 0),
+             "heading_after_4_8_s_deg": float(np.degrees(np.arctan2(v_end[k, 1], v_end[k, 0]))) if speed_end[k] > 1e-3 else 0.0,
+             "speed_after_4_8_s": float(speed_end[k])}
             for k in range(spec.modes)]
     return sorted(rows, key=lambda r: -r["prior_at_1_m_s"])
+
+
+def filter_readout(params) -> dict:
+    """The probabilities' filter in physical units: its observation noise (m), acceleration noise
+    (m/s^2), the temperature the logits are divided by and the speed above which the priors stop changing (m/s)."""
+    return {"obs_noise_m": float(np.exp(params["log_obs_noise"][0])), "accel_noise_m_s2": float(np.exp(params["log_accel_noise"][0])),
+            "temperature": float(np.exp(params["log_temperature"][0])), "prior_speed_cap_m_s": float(params["prior_speed_cap"][0])}
 
 
 @dataclass(frozen=True)
@@ -219,5 +263,5 @@ def load_modes(path) -> ModeModel:
     return ModeModel(spec, params, training, trained_on, metrics)
 
 
-__all__ = ["BACKTEST", "DT", "KIND", "ModeModel", "ModeSpec", "at_times", "backtest_msd", "desired_velocity", "init_params",
-           "load_modes", "logits_from_backtest", "mode_logits", "mode_paths", "param_shapes", "readout", "save_modes"]
+__all__ = ["BACKTEST", "DT", "KIND", "ModeModel", "ModeSpec", "at_times", "desired_velocity", "filter_evidence", "filter_readout", "init_params",
+           "load_modes", "logits_from_evidence", "mode_logits", "mode_paths", "param_shapes", "readout", "save_modes"]

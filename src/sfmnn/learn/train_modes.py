@@ -6,32 +6,45 @@ rollout (DESIGN 2.9).
    steps; the loss is a relaxed winner-takes-all, (1 - relax) min_k + relax mean_k (plain WTA leaves
    modes that never win where they started). The epoch with the lowest best-of-K ADE on the
    validation windows is kept (early stopping after `patience` epochs without improvement).
-2. The probability parameters (priors and their speed slopes, sigma) with the motion fixed: Adam on
-   the validation windows, minimising the negative log probability of each window's best mode (lowest
-   ADE); then a temperature chosen with each validation recording left out in turn (`_calibrate`).
+2. The probability parameters with the motion fixed, on the validation windows, minimising the
+   negative log probability of each window's best mode (lowest ADE): for every pair of the GPB1
+   filter's noise levels on a grid (observation, acceleration), the priors and their speed slopes by
+   Adam; the best pair is kept. Then the priors' speed cap and a temperature chosen with each
+   validation recording left out in turn (`_calibrate`).
 
-Same windows and config give the same parameters bit for bit.
+Same windows and config give the same parameters bit for bit, and so does a run resumed from its
+checkpoint (stage 1's state, written atomically after every epoch; stage 2 is a function of stage 1's
+result, so it is simply run again).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from functools import lru_cache
+from os import PathLike
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
 
-from sfmnn.errors import InputError
+from sfmnn import files
+from sfmnn.errors import DataFileError, InputError
 from sfmnn.learn.minibatch import minibatch_epoch
-from sfmnn.learn.modes import BACKTEST, ModeModel, ModeSpec, at_times, backtest_msd, init_params, logits_from_backtest
+from sfmnn.learn.modes import BACKTEST, ModeModel, ModeSpec, at_times, filter_evidence, init_params, logits_from_evidence
 
 MOTION = ("theta", "log_speed_factor", "log_tau", "speed", "trend")  # fitted in stage 1
-CALIBRATION = ("log_prior", "prior_speed", "log_sigma")  # fitted in stage 2 (then "log_temperature")
-TEMPERATURES = tuple(np.round(np.geomspace(0.5, 8.0, 25), 4))  # the grid of stage 2's temperature
+CALIBRATION = ("log_prior", "prior_speed")  # fitted by Adam in stage 2 (the noise, the cap and the temperature come from grids)
+OBS_NOISES = (0.02, 0.035, 0.05, 0.1, 0.2)  # m: the grid of the filter's observation noise
+ACCEL_NOISES = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)  # m/s^2: its acceleration noise
+PRIOR_SPEED_CAPS = (1.0, 1.25, 1.5, 2.0, 3.0)  # m/s: the grid of the priors' speed cap
+SCREEN = 4  # the grids are screened with calibration_steps / SCREEN Adam steps, the chosen values then fitted in full
+TEMPERATURES = tuple(np.round(np.geomspace(0.5, 8.0, 25), 4))  # the grid of stage 2's temperature (with the cap)
 _EPS = 1e-12  # m^2: keeps the distance differentiable at zero error
+CHECKPOINT_KIND = "modes-checkpoint"
+CHECKPOINT_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -40,8 +53,9 @@ class ModeWindows:
 
     p0, v0: (N, 2) estimated position (m) and velocity (m/s) at the last observation; future (N, H, 2)
     the true positions every dt_obs s (NaN where not scored), mask (N, H) which are scored; back_p,
-    back_v (N, 2) the state estimated BACKTEST observed steps earlier, tail (N, BACKTEST, 2) the
-    observations after it, tail_mask (N, BACKTEST); dt_obs: s between observations (and future steps)."""
+    back_v (N, 2) the state estimated BACKTEST observed steps earlier and back_cov (N, 3) its
+    covariance per axis (pp, pv, vv), tail (N, BACKTEST, 2) the observations after it, tail_mask
+    (N, BACKTEST); dt_obs: s between observations (and future steps)."""
 
     p0: np.ndarray
     v0: np.ndarray
@@ -49,6 +63,7 @@ class ModeWindows:
     mask: np.ndarray
     back_p: np.ndarray
     back_v: np.ndarray
+    back_cov: np.ndarray
     tail: np.ndarray
     tail_mask: np.ndarray
     dt_obs: float
@@ -57,7 +72,7 @@ class ModeWindows:
 
     def __post_init__(self):
         n = len(self.p0)
-        shapes = {"p0": (n, 2), "v0": (n, 2), "back_p": (n, 2), "back_v": (n, 2), "tail": (n, BACKTEST, 2),
+        shapes = {"p0": (n, 2), "v0": (n, 2), "back_p": (n, 2), "back_v": (n, 2), "back_cov": (n, 3), "tail": (n, BACKTEST, 2),
                   "tail_mask": (n, BACKTEST)}
         for name, shape in shapes.items():
             if np.shape(getattr(self, name)) != shape:
@@ -75,11 +90,11 @@ class ModeWindows:
         return len(self.p0)
 
     def arrays(self) -> tuple:
-        """float32 jax arrays: the motion's (p0, v0, back_v, future, mask), the back-test's (back_p, back_v,
-        tail, tail_mask)."""
+        """float32 jax arrays: the motion's (p0, v0, back_v, future, mask), the filter's (v0, back_p, back_v,
+        back_cov, tail, tail_mask)."""
         a = {k: jnp.asarray(np.nan_to_num(v) if v.dtype.kind == "f" else v, jnp.float32) for k, v in vars(self).items()
              if isinstance(v, np.ndarray) and k != "group"}
-        return (a["p0"], a["v0"], a["back_v"], a["future"], a["mask"]), (a["v0"], a["back_p"], a["back_v"], a["tail"], a["tail_mask"])
+        return (a["p0"], a["v0"], a["back_v"], a["future"], a["mask"]), (a["v0"], a["back_p"], a["back_v"], a["back_cov"], a["tail"], a["tail_mask"])
 
 
 @dataclass(frozen=True)
@@ -149,21 +164,21 @@ def _best_of_k_fn(spec: ModeSpec, dt_obs: float):
 
 @lru_cache(maxsize=16)
 def _calibration_fn(steps: int, lr: float):
-    """Compiled stage 2: full-batch Adam on the priors and sigma, from the back-test msd (N, K) (the
-    motion is fixed, so it is computed once), weighted windows."""
+    """Compiled stage 2: full-batch Adam on the priors from the filter's evidence log_mu (N, K) (the
+    motion and the noise are fixed, so it is computed once), weighted windows."""
     optimizer = optax.adam(lr)
 
-    def nll(cal, fixed, weight, msd, v0, best):
-        logp = logits_from_backtest(fixed | cal, msd, v0)
+    def nll(cal, fixed, weight, log_mu, v0, best):
+        logp = logits_from_evidence(fixed | cal, log_mu, v0)
         return -jnp.sum(weight * jnp.take_along_axis(logp, best[:, None], axis=1)[:, 0]) / jnp.sum(weight)
 
     grad = jax.value_and_grad(nll)
 
     @jax.jit
-    def run(cal, fixed, weight, msd, v0, best):
+    def run(cal, fixed, weight, log_mu, v0, best):
         def step(carry, _):
             cal, opt_state = carry
-            value, g = grad(cal, fixed, weight, msd, v0, best)
+            value, g = grad(cal, fixed, weight, log_mu, v0, best)
             updates, opt_state = optimizer.update(g, opt_state, cal)
             return (optax.apply_updates(cal, updates), opt_state), value
 
@@ -173,45 +188,115 @@ def _calibration_fn(steps: int, lr: float):
     return run
 
 
-_backtest_msd = jax.jit(backtest_msd, static_argnums=(0, 6))  # (spec, params, back_p, back_v, tail, tail_mask, dt_obs)
+_filter_evidence = jax.jit(filter_evidence, static_argnums=(0, 7))  # (spec, params, back_p, back_v, back_cov, tail, tail_mask, dt_obs)
 
 
 def _calibrate(spec: ModeSpec, config: ModeFitConfig, dt_obs: float, params, inputs, winner, group):
-    """Stage 2: the priors and sigma fitted on all validation windows, then the temperature: with each
-    recording left out in turn, the others fit the priors and sigma and the left-out one is scored;
-    the temperature of TEMPERATURES with the lowest pooled negative log probability of the best mode
-    on what was left out is kept, so that the probabilities hold on a recording they were not fitted
-    on. params: the motion and the starting calibration (temperature 1); inputs: (v0, back_p, back_v,
-    tail, tail_mask). Returns (params, NLL on all validation windows, NLL held out)."""
+    """Stage 2 on the validation windows. For each noise pair of OBS_NOISES x ACCEL_NOISES, the
+    filter's evidence and the priors fitted to it (a short fit: the screen); the pair with the lowest
+    NLL is kept. Then the priors' speed cap (PRIOR_SPEED_CAPS) and the temperature (TEMPERATURES):
+    with each recording left out in turn, the others fit the priors (a short fit) and the left-out one is scored;
+    the pair with the lowest pooled negative log probability of the best mode on what was left out is
+    kept, so that the probabilities hold on a recording they were not fitted on; the priors are then
+    fitted on all validation windows. params: the motion and the starting calibration (temperature 1);
+    inputs: (v0, back_p, back_v, back_cov, tail, tail_mask). Returns (params, NLL on all validation
+    windows, NLL held out)."""
     run = _calibration_fn(config.calibration_steps, config.calibration_lr)
+    screen = _calibration_fn(max(1, config.calibration_steps // SCREEN), config.calibration_lr)
     v0 = inputs[0]
-    msd = _backtest_msd(spec, params, *inputs[1:], dt_obs)
     cal = {k: params[k] for k in CALIBRATION}
     rest = {k: v for k, v in params.items() if k not in CALIBRATION}
-    fitted, nll = run(cal, rest, jnp.ones(winner.shape[0], jnp.float32), msd, v0, winner)
+    ones = jnp.ones(winner.shape[0], jnp.float32)
+    best_fit = None
+    for obs_noise in OBS_NOISES:
+        for accel_noise in ACCEL_NOISES:
+            noise = {"log_obs_noise": jnp.full(1, np.log(obs_noise), jnp.float32),
+                     "log_accel_noise": jnp.full(1, np.log(accel_noise), jnp.float32)}
+            log_mu = _filter_evidence(spec, rest | noise, *inputs[1:], dt_obs)
+            nll = float(screen(cal, rest | noise, ones, log_mu, v0, winner)[1])
+            if best_fit is None or nll < best_fit[0]:
+                best_fit = (nll, noise, log_mu)
+    _, noise, log_mu = best_fit
+    rest = rest | noise
     groups = np.unique(group)
-    if len(groups) < 2:
-        return rest | fitted, float(nll), float(nll)
-    logits = np.zeros((winner.shape[0], spec.modes))
-    for g in groups:
-        part = group == g
-        cal_g, _ = run(cal, rest, jnp.asarray(~part, jnp.float32), msd, v0, winner)
-        logits[part] = np.asarray(logits_from_backtest(rest | cal_g, msd, v0))[part]
-    best = np.asarray(winner)
-    scores = []
-    for t in TEMPERATURES:
-        z = logits / t
-        z = z - z.max(axis=1, keepdims=True)
-        scores.append(float(-np.mean(z[np.arange(len(best)), best] - np.log(np.exp(z).sum(axis=1)))))
-    t = TEMPERATURES[int(np.argmin(scores))]
-    return rest | fitted | {"log_temperature": jnp.full(1, np.log(t), jnp.float32)}, float(nll), min(scores)
+    chosen = {}
+    if len(groups) >= 2:
+        best, rows, scores = np.asarray(winner), np.arange(winner.shape[0]), {}
+        for cap in PRIOR_SPEED_CAPS:
+            with_cap = rest | {"prior_speed_cap": jnp.full(1, cap, jnp.float32)}
+            logits = np.zeros((winner.shape[0], spec.modes))
+            for g in groups:
+                part = group == g
+                cal_g, _ = screen(cal, with_cap, jnp.asarray(~part, jnp.float32), log_mu, v0, winner)
+                logits[part] = np.asarray(logits_from_evidence(with_cap | cal_g, log_mu, v0))[part]
+            for t in TEMPERATURES:
+                z = logits / t
+                z = z - z.max(axis=1, keepdims=True)
+                scores[(cap, t)] = float(-np.mean(z[rows, best] - np.log(np.exp(z).sum(axis=1))))
+        cap, t = min(scores, key=scores.get)
+        chosen = {"prior_speed_cap": jnp.full(1, cap, jnp.float32), "log_temperature": jnp.full(1, np.log(t), jnp.float32)}
+    cap_only = {k: v for k, v in chosen.items() if k == "prior_speed_cap"}
+    fitted, nll = run(cal, rest | cap_only, ones, log_mu, v0, winner)  # at temperature 1, as the held-out fits
+    return rest | fitted | chosen, float(nll), (min(scores.values()) if chosen else float(nll))
+
+
+def _save_checkpoint(path, spec: ModeSpec, config: ModeFitConfig, digest: str, epoch: int, motion, opt_state, best, best_ade,
+                     best_epoch):
+    tensors = {f"motion/{k}": np.asarray(v) for k, v in motion.items()} | {f"best/{k}": np.asarray(v) for k, v in best.items()}
+    tensors |= {f"opt/{i:03d}": np.asarray(v) for i, v in enumerate(jax.tree_util.tree_leaves(opt_state))}
+    meta = {"modes": spec.modes, "standing": spec.standing, "config": asdict(config), "data_digest": digest, "epoch": epoch,
+            "best_ade": float(best_ade), "best_epoch": best_epoch}
+    files.save(path, tensors, CHECKPOINT_KIND, CHECKPOINT_VERSION, meta)
+
+
+def _load_checkpoint(path, spec: ModeSpec, config: ModeFitConfig, digest: str, motion, opt_state):
+    """(epoch, motion, opt_state, best, best_ade, best_epoch) from a checkpoint of this very run."""
+    t, meta = files.load(path, CHECKPOINT_KIND, CHECKPOINT_VERSION)
+    try:
+        saved_spec = ModeSpec(int(meta["modes"]), bool(meta["standing"]))
+        saved = ModeFitConfig(**{f.name: meta["config"][f.name] for f in fields(ModeFitConfig)})
+        epoch, best_ade, best_epoch = int(meta["epoch"]), float(meta["best_ade"]), int(meta["best_epoch"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataFileError(path, f"checkpoint metadata is incomplete ({exc})") from None
+    was, now = asdict(saved), asdict(config)
+    differ = ", ".join(f"{k} {was[k]!r} there, {v!r} here" for k, v in now.items() if k != "epochs" and was[k] != v)
+    if saved_spec != spec:
+        differ = f"{saved_spec.modes} modes there, {spec.modes} here" + (", " + differ if differ else "")
+    if differ:
+        raise InputError(f"checkpoint {path} belongs to another training ({differ}); delete it or choose another path")
+    if meta.get("data_digest") != digest:
+        raise InputError(f"checkpoint {path} was trained on other windows; delete it or choose another path")
+    if epoch > config.epochs:
+        raise InputError(f"checkpoint {path} already has {epoch} epochs, more than the {config.epochs} asked for")
+    restored = {}
+    for group in ("motion", "best"):
+        restored[group] = {k: jnp.asarray(files.require(path, t, f"{group}/{k}", np.shape(v), np.float32)) for k, v in motion.items()}
+    leaves, tree = jax.tree_util.tree_flatten(opt_state)
+    saved_leaves = [t.get(f"opt/{i:03d}") for i in range(len(leaves))]
+    if any(a is None or a.size != np.size(leaf) or a.dtype != np.asarray(leaf).dtype for a, leaf in zip(saved_leaves, leaves)):
+        raise DataFileError(path, "optimizer state does not match the mode model")
+    opt_state = jax.tree_util.tree_unflatten(tree, [jnp.asarray(a.reshape(np.shape(leaf))) for a, leaf in zip(saved_leaves, leaves)])
+    return epoch, restored["motion"], opt_state, restored["best"], best_ade, best_epoch
+
+
+def checkpoint_epoch(path) -> int:
+    """How many epochs of stage 1 the mode checkpoint at path holds (0 if there is none)."""
+    if not Path(path).exists():
+        return 0
+    _, meta = files.load(path, CHECKPOINT_KIND, CHECKPOINT_VERSION)
+    epoch = meta.get("epoch")
+    if not isinstance(epoch, int) or epoch < 0:
+        raise DataFileError(path, f"checkpoint metadata is incomplete (epoch {epoch!r})")
+    return epoch
 
 
 def fit_modes(spec: ModeSpec, train: ModeWindows, val: ModeWindows, config: ModeFitConfig = ModeFitConfig(),
-              progress=None) -> ModeModel:
+              progress=None, checkpoint: str | PathLike | None = None, resume: bool = False) -> ModeModel:
     """Train a mode model (module docstring). progress(epoch, train_loss, val_best_of_k_ade) after each
-    epoch of stage 1. metrics: val_ade / val_fde (best of K, m), val_nll (stage 2), best_epoch,
-    epochs_run, train_windows, val_windows, seconds."""
+    epoch of stage 1. checkpoint: file written atomically after every epoch of stage 1; resume: continue
+    from it if it exists (same spec, config apart from epochs, and windows), bit for bit. metrics:
+    val_ade / val_fde (best of K, m), val_nll (stage 2), best_epoch, epochs_run, train_windows,
+    val_windows, seconds."""
     start = time.perf_counter()
     if len(train) == 0 or len(val) == 0:
         raise InputError(f"need training and validation windows, got {len(train)} and {len(val)}")
@@ -226,8 +311,13 @@ def fit_modes(spec: ModeSpec, train: ModeWindows, val: ModeWindows, config: Mode
     scores = _best_of_k_fn(spec, dt_obs)
     opt_state = optimizer.init(motion)
     key = jax.random.key(config.seed)
-    best, best_ade, best_epoch, epoch = motion, np.inf, 0, 0
-    for epoch in range(1, config.epochs + 1):
+    best, best_ade, best_epoch, done = motion, np.inf, 0, 0
+    digest = files.tensors_digest({f"{i}": np.asarray(a) for i, a in enumerate(tr[0] + va[0] + va[1])}) if checkpoint is not None else ""
+    if checkpoint is not None and resume and Path(checkpoint).exists():
+        done, motion, opt_state, best, best_ade, best_epoch = _load_checkpoint(checkpoint, spec, config, digest, motion, opt_state)
+    epoch = done
+    stopped = done > 0 and done - best_epoch >= config.patience
+    for epoch in range(done + 1, (done if stopped else config.epochs) + 1):
         motion, opt_state, loss = epoch_fn(motion, fixed, opt_state, jax.random.fold_in(key, epoch), *tr[0])
         val_ade = float(scores(motion | fixed, *va[0])[0])
         if not (np.isfinite(float(loss)) and np.isfinite(val_ade)):
@@ -236,7 +326,9 @@ def fit_modes(spec: ModeSpec, train: ModeWindows, val: ModeWindows, config: Mode
             progress(epoch, float(loss), val_ade)
         if val_ade < best_ade:
             best, best_ade, best_epoch = motion, val_ade, epoch
-        elif epoch - best_epoch >= config.patience:
+        if checkpoint is not None:
+            _save_checkpoint(checkpoint, spec, config, digest, epoch, motion, opt_state, best, best_ade, best_epoch)
+        if epoch - best_epoch >= config.patience:
             break
     val_ade, val_fde, winner = scores(best | fixed, *va[0])
     nll, held_out_nll = 0.0, 0.0
@@ -250,4 +342,4 @@ def fit_modes(spec: ModeSpec, train: ModeWindows, val: ModeWindows, config: Mode
     return ModeModel(spec, params, asdict(config), {"train": train.origin, "val": val.origin}, metrics)
 
 
-__all__ = ["ModeFitConfig", "ModeWindows", "fit_modes", "mode_errors"]
+__all__ = ["ModeFitConfig", "ModeWindows", "checkpoint_epoch", "fit_modes", "mode_errors"]

@@ -1,23 +1,15 @@
 """Multi-goal (intent) estimation: a GPB1 multiple-model filter, one mode per candidate goal (DESIGN 2.7).
 
-State x = [p_x, p_y, v_x, v_y] (m, m/s), measurement z = p. Every mode j moves the pedestrian with its
-own force per unit mass a_j (the mode model, e.g. Net2 with e_d toward goal j), held constant over the
-step (exact kinematics: p += v dt + a dt^2/2, v += a dt):
-
-    x_j^- = F x + G a_j,   F = [[I, dt I], [0, I]],   G = [[dt^2/2 I], [dt I]]
-    P^-   = F P F' + Q,    Q = sigma_a^2 g g' (x) I,  g = [dt^2/2, dt]   (discrete white acceleration)
-
+The filter's cycle (predict with each mode's acceleration a_j, innovation likelihood, Markov mixing,
+merge) is sfmnn.learn.gpb1's, shared with the mode models; here a_j is the force model's, e.g. Net2
+with e_d toward goal j, held constant over the step (x_j^- = F x + G a_j: p += v dt + a dt^2/2).
 (The simulator's ten semi-implicit inner steps move p by v dt + 0.55 a dt^2; the rollout's single
 semi-implicit step, v dt + a dt^2, measured on cross without noise, lowers the accuracy at 1.0 s from
 0.91 to 0.64 with Net2 and from 0.96 to 0.81 with the oracle: docs/goals.md. That is the filter's
 one-step process model; the per-mode paths of `predict` are open-loop rollouts, integrated like every
-other rollout by sfmnn.predict.dynamics.)
-At every observation z, each mode starts from the merged estimate (x, P) (GPB1; Bar-Shalom 2004):
-innovation nu_j = z - H x_j^-, S = H P^- H' + R (R = sigma_z^2 I; the same for all modes, which
-differ only in the control input), Kalman update x_j = x_j^- + K nu_j (Joseph form for P), log-likelihood
-log N(nu_j; 0, S), mode probabilities mu_j ∝ L_j sum_i T[i, j] mu_i (T: Markov transition, rows =
-from), floored as mu = floor + (1 - M floor) mu so that no goal dies forever, and the merge
-x = sum_j mu_j x_j, P = P_upd + sum_j mu_j (x_j - x)(x_j - x)'.
+other rollout by sfmnn.predict.dynamics.) Measurement noise R = sigma_z^2 I, process noise
+Q = sigma_a^2 g g' (x) I; mode probabilities are floored as mu = floor + (1 - M floor) mu so that no
+goal dies forever.
 
 The force model sees a window of the last n = 10 positions (Net2's input; "filtered" merged estimates
 by default, or the raw observations), the merged position and velocity, and e_d toward each goal.
@@ -41,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from sfmnn.errors import InputError
+from sfmnn.learn import gpb1
 from sfmnn.learn.features import WINDOW, window_features
 from sfmnn.learn.nets import NetSpec, apply, check_params
 from sfmnn.predict.dynamics import HORIZON, rollout_force
@@ -188,17 +181,13 @@ def default_transition(modes: int, switch: float) -> np.ndarray:
 
 
 def _consts(cfg: GoalConfig, transition: np.ndarray) -> _Consts:
-    dt, I2 = cfg.dt, np.eye(2)
-    F = np.block([[I2, dt * I2], [0 * I2, I2]])
-    G = np.vstack([dt * dt / 2 * I2, dt * I2])
-    g = np.array([[dt * dt / 2], [dt]])
-    Q1 = np.kron(g @ g.T, I2)
+    F, G, Q1 = gpb1.motion_matrices(cfg.dt)
     P0 = np.diag([cfg.obs_noise**2] * 2 + [cfg.initial_speed**2] * 2)
     with np.errstate(divide="ignore"):
         log_T = np.log(transition)
     f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
     return _Consts(f32(F), f32(G), f32(cfg.accel_noise**2 * Q1), f32(cfg.warmup_accel_noise**2 * Q1),
-                   f32(cfg.obs_noise**2 * I2), f32(P0), f32(log_T), f32(cfg.floor), f32(dt))
+                   f32(cfg.obs_noise**2 * np.eye(2)), f32(P0), f32(log_T), f32(cfg.floor), f32(cfg.dt))
 
 
 def _directions(nav: Navigator, plan: GoalPlan, p, stop: bool):
@@ -216,24 +205,11 @@ def _step(force, stop: bool, filtered: bool, nav, plan, theta, c: _Consts, state
     p, v = state.x[:, :2], state.x[:, 2:]
     a = force(theta, p, v, state.window, _directions(nav, plan, p[:, None], stop), nav.walls)
     a = jnp.where(active[:, None, None], a, 0.0)
-    x_pred = (state.x @ c.F.T)[:, None] + a @ c.G.T  # (N, M, 4)
-    P_pred = c.F @ state.P @ c.F.T + jnp.where(active[:, None, None], c.Q, c.Q_warm)
-    S = P_pred[:, :2, :2] + c.R
-    det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
-    S_inv = jnp.stack([jnp.stack([S[:, 1, 1], -S[:, 0, 1]], -1), jnp.stack([-S[:, 1, 0], S[:, 0, 0]], -1)], -2) / det[:, None, None]
-    nu = z[:, None] - x_pred[..., :2]  # (N, M, 2)
-    loglik = -0.5 * jnp.einsum("nmi,nij,nmj->nm", nu, S_inv, nu) - 0.5 * jnp.log((2 * jnp.pi) ** 2 * det)[:, None]
-    K = P_pred[:, :, :2] @ S_inv  # (N, 4, 2)
-    x_modes = x_pred + jnp.einsum("nij,nmj->nmi", K, nu)
-    IKH = jnp.eye(4) - jnp.concatenate([K, jnp.zeros_like(K)], axis=-1)
-    P_upd = IKH @ P_pred @ jnp.swapaxes(IKH, -1, -2) + K @ c.R @ jnp.swapaxes(K, -1, -2)  # Joseph form
-    prior = jax.nn.logsumexp(jnp.log(state.mu)[:, :, None] + c.log_T, axis=1)  # log sum_i mu_i T[i, j]
-    posterior = jax.nn.softmax(loglik + prior, axis=-1)
-    modes = posterior.shape[-1]
-    mu = jnp.where(active[:, None], c.floor + (1 - modes * c.floor) * posterior, state.mu)
-    x = jnp.einsum("nm,nmi->ni", mu, x_modes)
-    spread = x_modes - x[:, None]
-    P = P_upd + jnp.einsum("nm,nmi,nmj->nij", mu, spread, spread)
+    Q = jnp.where(active[:, None, None], c.Q, c.Q_warm)
+    x_modes, P_upd, log_post, loglik = gpb1.update(state.x, state.P, jnp.log(state.mu), a, z, c.F, c.G, Q, c.R, c.log_T)
+    modes = log_post.shape[-1]
+    mu = jnp.where(active[:, None], c.floor + (1 - modes * c.floor) * jnp.exp(log_post), state.mu)
+    x, P = gpb1.merge(mu, x_modes, P_upd)
     first = state.count == 0
     x = jnp.where(first[:, None], jnp.concatenate([z, jnp.zeros_like(z)], -1), x)
     P = jnp.where(first[:, None, None], c.P0, P)

@@ -82,7 +82,7 @@ from sfmnn.predict.dynamics_kernel import rollout_paths
 from sfmnn.predict.goals import GoalConfig
 from sfmnn.predict.goals_kernel import filter_consts, gpb1
 from sfmnn.predict.histories import STATUS, STILL_, PreparedHistories, prepare
-from sfmnn.predict.mode_states import backtest_inputs
+from sfmnn.predict.mode_states import filter_inputs
 from sfmnn.predict.state_estimate import TrackingNoise
 from sfmnn.predict.uncertainty import MotionNoise, covariance_components, ellipse_radius
 from sfmnn.world.geometry import check_walls
@@ -95,9 +95,9 @@ UNINFORMATIVE = 1e-6  # goal probabilities closer together than this carry no in
 MAX_HORIZON = 60.0  # s: longer horizons are refused (each distinct one compiles a new loop)
 NAV_CACHE = 8  # navigators kept: one per distinct walls array, one per set of nodes goals can use
 PRETRAINED = "pretrained"  # package folder of the shipped models: <name>.safetensors
-MODE_OBS_DT = 0.4  # s between the samples a mode model's back-test reads (the ETH/UCY step it was trained on)
+MODE_OBS_DT = 0.4  # s between the samples a mode model's filter reads (the ETH/UCY step it was trained on)
 MODE_OBS = 8  # and how many: the benchmark's observation (2.8 s back from the last sample)
-MODE_GRID = round((MODE_OBS - 1) * MODE_OBS_DT / MODE_DT) + 1  # 0.1 s grid steps the back-test's samples are read from
+MODE_GRID = round((MODE_OBS - 1) * MODE_OBS_DT / MODE_DT) + 1  # 0.1 s grid steps the mode filter's samples are read from
 
 
 @dataclass(frozen=True, eq=False)
@@ -340,15 +340,15 @@ class Predictor:
     def _predict_modes(self, hist: PreparedHistories, b: int, steps: int, H: int, step: float, every: int,
                        times_out: np.ndarray) -> Prediction:
         """A mode model's Prediction: every mode rolled out from each pedestrian's estimated state, the
-        probabilities from the back-test over the history resampled at MODE_OBS_DT (sfmnn.learn.modes),
+        probabilities from its GPB1 filter over the history resampled at MODE_OBS_DT (sfmnn.learn.modes),
         the modes sorted by probability."""
         n, k = hist.origin.shape[0], self.spec.modes
         v0 = np.zeros((b, 2), np.float32)
         v0[:n] = hist.velocity
         samples = np.zeros((b, MODE_OBS, 2))
         samples[:n] = hist.grid[:: round(MODE_OBS_DT / self.dt)].transpose(1, 0, 2)  # NaN before the first sample
-        back = [np.asarray(a, np.float32) for a in backtest_inputs(samples, MODE_OBS_DT, self.tracking_noise)]
-        earlier = np.where(back[3][:, :1], back[1], v0)  # the velocity 2 s before (the trends'); v0 if not seen then
+        back = [np.asarray(a, np.float32) for a in filter_inputs(samples, MODE_OBS_DT, self.tracking_noise)]
+        earlier = np.where(back[4][:, :1], back[1], v0)  # the velocity 2 s before (the trends'); v0 if not seen then
         launched = _mode_rollout(self.spec, self._params, v0, earlier, steps)
         logp = np.asarray(_mode_logits(self.spec, self._params, v0, *back, MODE_OBS_DT), np.float64)[:n]
         probs = np.exp(logp - logp.max(axis=1, keepdims=True))
@@ -582,7 +582,7 @@ def _mode_rollout(spec, params, v0, back_v, steps: int):
     return jnp.transpose(path, (2, 3, 0, 1)).reshape(steps, 2, -1)
 
 
-_mode_logits = jax.jit(mode_logits, static_argnums=(0, 7))  # (spec, params, v0, back_p, back_v, tail, tail_mask, dt_obs)
+_mode_logits = jax.jit(mode_logits, static_argnums=(0, 8))  # (spec, params, v0, back_p, back_v, back_cov, tail, tail_mask, dt_obs)
 
 
 def load_any(path) -> Model | ModeModel:
