@@ -1,10 +1,12 @@
 """Benchmark: the ETH/UCY table after training, and prediction throughput of SFM-NN against CV.
 
-    .venv/bin/python bench/evaluate.py --data-dir ../shared/data/eth_ucy [--repeats 3] [--cache DIR]
+    .venv/bin/python bench/evaluate.py --data-dir ../shared/data/eth_ucy [--repeats 3] [--cache DIR] [--from-nothing]
 
 Trains (or loads from --cache) every learned baseline and the two SFM-NN recipes first, then times the
 full table (all methods, five scenes, default protocol) and, on all test windows pooled, the
 pedestrian-windows per second of each method. Medians of --repeats runs after a warm-up, one process.
+--from-nothing first times, once, the whole table with every training in it (an empty cache: the
+SFM-NN recipes, the FF/LSTM baselines, the leave-one-out mode models and CV-S), part by part.
 """
 
 import argparse
@@ -33,12 +35,38 @@ def _median_time(fn, repeats):
     return statistics.median(times)
 
 
+def _from_nothing(data_dir) -> None:
+    """The full table (schoeller), every model trained into an empty cache: seconds per part and in all."""
+    from sfmnn.experiments.mode_methods import ModeTableConfig, mode_methods
+
+    cache = Path(tempfile.mkdtemp(prefix="sfmnn-bench-empty-"))
+    parts, start = {}, time.perf_counter()
+    models = {"SFM-NN paper": build("net1-paper"), "SFM-NN default": build("net1")}
+    parts["SFM-NN recipes (net1-paper, net1)"] = time.perf_counter() - start
+    mark = time.perf_counter()
+    methods = table_methods(data_dir, models, TableConfig(), cache=cache)
+    evaluate_eth_ucy(data_dir, methods)
+    parts["CV, CA, FF x2, LSTM x2 (trainings included), SFM-NN x2"] = time.perf_counter() - mark
+    mark = time.perf_counter()
+    evaluate_eth_ucy(data_dir, mode_methods(data_dir, "schoeller", ModeTableConfig(), cache=cache))
+    parts["SFM-NN real, modes@3, modes@20, CV-S@3, CV-S@20 (trainings included)"] = time.perf_counter() - mark
+    total = time.perf_counter() - start
+    print("full table from nothing (schoeller), one run:\n")
+    print("| part | seconds |\n|---|---|")
+    for name, seconds in parts.items():
+        print(f"| {name} | {seconds:.0f} |")
+    print(f"| **all** | **{total:.0f}** (target 180) |\n")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data-dir", required=True)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--cache", type=Path, help="folder of trained baselines to reuse")
+    ap.add_argument("--from-nothing", action="store_true", help="also time the table with every training in it, once")
     args = ap.parse_args()
+    if args.from_nothing:
+        _from_nothing(args.data_dir)
     cache = args.cache or Path(tempfile.mkdtemp(prefix="sfmnn-bench-"))
     models = {"SFM-NN paper": build("net1-paper"), "SFM-NN default": build("net1")}
     methods = table_methods(args.data_dir, models, TableConfig(), cache=cache)

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from sfmnn.learn import gpb1
-from sfmnn.learn.modes import BACKTEST, ModeSpec, desired_velocity, filter_evidence, init_params
+from sfmnn.learn.modes import BACKTEST, ModeSpec, desired_velocity, filter_evidence, init_params, state_covariance
 from sfmnn.predict.state_estimate import TrackingNoise, kalman_filter
 
 
@@ -32,6 +32,13 @@ def test_one_mode_without_force_is_the_constant_velocity_kalman_filter():
         np.testing.assert_allclose(np.asarray(P[:, i, j]), c, rtol=1e-3)
         np.testing.assert_allclose(np.asarray(P[:, i + 1, j + 1]), c, rtol=1e-3)
     np.testing.assert_allclose(np.asarray(P[:, 0, 1]), 0.0, atol=1e-7)
+
+
+def test_the_state_covariance_is_the_per_axis_one_on_both_axes():
+    """[p_x, p_y, v_x, v_y]: P = [[pp, pv], [pv, vv]] (x) I, the layout gpb1 reads."""
+    cov = np.array([[0.01, 0.03, 0.5], [2.0, -0.2, 0.1]], np.float32)
+    expected = np.stack([np.kron([[pp, pv], [pv, vv]], np.eye(2)) for pp, pv, vv in cov])
+    np.testing.assert_array_equal(np.asarray(state_covariance(jnp.asarray(cov))), expected.astype(np.float32))
 
 
 def _three_modes():

@@ -135,6 +135,15 @@ def test_a_resumed_training_is_bit_for_bit_the_uninterrupted_one(tmp_path):
     assert ran == [4, 5, 6] and checkpoint_epoch(ckpt) == 6 and resumed.metrics["epochs_run"] == 6
     for k in whole.params:
         np.testing.assert_array_equal(resumed.params[k], whole.params[k])
+    stopping = ModeFitConfig(epochs=12, patience=1, calibration_steps=20, seed=1)  # early stopping in the checkpoint too
+    early = fit_modes(ModeSpec(3), train, val, stopping, checkpoint=tmp_path / "early.checkpoint")
+    assert early.metrics["epochs_run"] < 12
+    ran.clear()
+    again = fit_modes(ModeSpec(3), train, val, stopping, progress=lambda epoch, *_: ran.append(epoch),
+                      checkpoint=tmp_path / "early.checkpoint", resume=True)
+    assert ran == [] and again.metrics["epochs_run"] == early.metrics["epochs_run"]
+    for k in early.params:
+        np.testing.assert_array_equal(again.params[k], early.params[k])
     with pytest.raises(InputError, match="another training.*lr"):
         fit_modes(ModeSpec(3), train, val, ModeFitConfig(epochs=6, patience=10, lr=0.01), checkpoint=ckpt, resume=True)
 
@@ -258,7 +267,7 @@ def test_a_mode_predictor_at_10_hz_holds_the_standing_and_refuses_goals():
     t = np.arange(31) * 0.1
     walking = np.stack([1.2 * t, 0 * t], -1)
     pos = np.stack([walking, np.zeros_like(walking), walking.copy()])
-    pos[2, :26] = np.nan  # 0.4 s seen: no back-test, the priors answer
+    pos[2, :26] = np.nan  # 0.4 s seen: nothing for the mode filter to score, the priors answer
     pred = predictor.predict(pos, dt=0.1)
     assert list(pred.status) == ["ok", "still", "padded"]
     np.testing.assert_allclose(pred.mode_probs[1], 1 / 20)

@@ -206,9 +206,10 @@ def _modes_text(path: Path, model) -> str:
         what = "stands (v_d = 0)" if r["standing"] else f"v_d turned {r['turn_deg']:+.1f} deg, {r['desired_speed_at_1_m_s']:.2f} m/s"
         lines.append(f"  mode {r['mode']:2d}: {what}, tau {r['tau_s']:.2f} s; after 4.8 s heading {r['heading_after_4_8_s_deg']:+.1f} deg "
                      f"at {r['speed_after_4_8_s']:.2f} m/s; prior {r['prior_at_1_m_s']:.3f}")
-    lines.append(f"probabilities: GPB1 filter over the last {BACKTEST} observations, noise {f['obs_noise_m']:.2f} m and "
-                 f"{f['accel_noise_m_s2']:.2f} m/s^2, temperature {f['temperature']:.2f}; priors change with speed up to "
-                 f"{f['prior_speed_cap_m_s']:.2f} m/s")
+    if model.spec.modes > 1:  # one mode has nothing to weigh: its filter was never calibrated
+        lines.append(f"probabilities: GPB1 filter over the last {BACKTEST} observations, noise {f['obs_noise_m']:.2f} m and "
+                     f"{f['accel_noise_m_s2']:.2f} m/s^2, temperature {f['temperature']:.2f}; priors change with speed up to "
+                     f"{f['prior_speed_cap_m_s']:.2f} m/s")
     return "\n".join(lines)
 
 

@@ -147,6 +147,14 @@ def at_times(spec: ModeSpec, params, p0, v0, dt_obs: float, count: int, back_v=N
     return (1 - w) * path[:, :, left] + w * path[:, :, right]
 
 
+def state_covariance(cov):
+    """The covariance (N, 4, 4) of the state [p_x, p_y, v_x, v_y] from the same per-axis covariance
+    cov (N, 3) = (pp, pv, vv) on both axes (the constant-velocity Kalman filter's)."""
+    pp, pv, vv = cov[:, 0], cov[:, 1], cov[:, 2]
+    block = jnp.stack([jnp.stack([pp, pv], -1), jnp.stack([pv, vv], -1)], -2)  # (N, 2, 2) per axis
+    return jnp.einsum("nab,ij->naibj", block, jnp.eye(2, dtype=cov.dtype)).reshape(-1, 4, 4)
+
+
 def filter_evidence(spec: ModeSpec, params, back_p, back_v, back_cov, tail, tail_mask, dt_obs: float):
     """The GPB1 filter's log mode probabilities (N, K) (module docstring): from the state (back_p,
     back_v) (N, 2) m, m/s estimated BACKTEST observed steps before the last, with covariance back_cov
@@ -157,9 +165,7 @@ def filter_evidence(spec: ModeSpec, params, back_p, back_v, back_cov, tail, tail
     Q = jnp.exp(2 * params["log_accel_noise"][0]) * Q1
     R = jnp.exp(2 * params["log_obs_noise"][0]) * jnp.eye(2)
     inv_tau = jnp.exp(-params["log_tau"])[None, :, None]
-    pp, pv, vv = back_cov[:, 0], back_cov[:, 1], back_cov[:, 2]
-    block = jnp.stack([jnp.stack([pp, pv], -1), jnp.stack([pv, vv], -1)], -2)  # (N, 2, 2) per axis
-    P = jnp.einsum("nab,ij->naibj", block, jnp.eye(2)).reshape(-1, 4, 4)  # [p_x, p_y, v_x, v_y]
+    P = state_covariance(back_cov)
     x = jnp.concatenate([back_p, back_v], axis=-1)
     log_mu = jnp.full((back_p.shape[0], spec.modes), -math.log(spec.modes), back_p.dtype)
 
@@ -264,4 +270,4 @@ def load_modes(path) -> ModeModel:
 
 
 __all__ = ["BACKTEST", "DT", "KIND", "ModeModel", "ModeSpec", "at_times", "desired_velocity", "filter_evidence", "filter_readout", "init_params",
-           "load_modes", "logits_from_evidence", "mode_logits", "mode_paths", "param_shapes", "readout", "save_modes"]
+           "load_modes", "logits_from_evidence", "mode_logits", "state_covariance", "mode_paths", "param_shapes", "readout", "save_modes"]

@@ -178,11 +178,12 @@ def _load_checkpoint(path, cfg: TrainConfig, digest: str, params, opt_state):
     return params, opt_state, list(hist[0]), list(hist[1])
 
 
-def checkpoint_epoch(path) -> int:
-    """How many epochs the checkpoint file at path holds (0 if there is none); DataFileError if damaged."""
+def checkpoint_epoch(path, kind: str = CHECKPOINT_KIND, version: int = CHECKPOINT_VERSION) -> int:
+    """How many epochs the checkpoint file at path holds (0 if there is none); DataFileError if damaged.
+    kind, version: the checkpoint's (the networks' by default; the mode models' in learn.train_modes)."""
     if not Path(path).exists():
         return 0
-    _, meta = files.load(path, CHECKPOINT_KIND, CHECKPOINT_VERSION)
+    _, meta = files.load(path, kind, version)
     epoch = meta.get("epoch")
     if not isinstance(epoch, int) or epoch < 0:
         raise DataFileError(path, f"checkpoint metadata is incomplete (epoch {epoch!r})")

@@ -32,6 +32,7 @@ import optax
 
 from sfmnn import files
 from sfmnn.errors import DataFileError, InputError
+from sfmnn.learn import train as network_training
 from sfmnn.learn.minibatch import minibatch_epoch
 from sfmnn.learn.modes import BACKTEST, ModeModel, ModeSpec, at_times, filter_evidence, init_params, logits_from_evidence
 
@@ -40,7 +41,7 @@ CALIBRATION = ("log_prior", "prior_speed")  # fitted by Adam in stage 2 (the noi
 OBS_NOISES = (0.02, 0.035, 0.05, 0.1, 0.2)  # m: the grid of the filter's observation noise
 ACCEL_NOISES = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)  # m/s^2: its acceleration noise
 PRIOR_SPEED_CAPS = (1.0, 1.25, 1.5, 2.0, 3.0)  # m/s: the grid of the priors' speed cap
-SCREEN = 4  # the grids are screened with calibration_steps / SCREEN Adam steps, the chosen values then fitted in full
+SCREEN = 4  # the noise grid is screened with calibration_steps / SCREEN Adam steps, the chosen pair then fitted in full
 TEMPERATURES = tuple(np.round(np.geomspace(0.5, 8.0, 25), 4))  # the grid of stage 2's temperature (with the cap)
 _EPS = 1e-12  # m^2: keeps the distance differentiable at zero error
 CHECKPOINT_KIND = "modes-checkpoint"
@@ -194,13 +195,15 @@ _filter_evidence = jax.jit(filter_evidence, static_argnums=(0, 7))  # (spec, par
 def _calibrate(spec: ModeSpec, config: ModeFitConfig, dt_obs: float, params, inputs, winner, group):
     """Stage 2 on the validation windows. For each noise pair of OBS_NOISES x ACCEL_NOISES, the
     filter's evidence and the priors fitted to it (a short fit: the screen); the pair with the lowest
-    NLL is kept. Then the priors' speed cap (PRIOR_SPEED_CAPS) and the temperature (TEMPERATURES):
-    with each recording left out in turn, the others fit the priors (a short fit) and the left-out one is scored;
-    the pair with the lowest pooled negative log probability of the best mode on what was left out is
-    kept, so that the probabilities hold on a recording they were not fitted on; the priors are then
-    fitted on all validation windows. params: the motion and the starting calibration (temperature 1);
-    inputs: (v0, back_p, back_v, back_cov, tail, tail_mask). Returns (params, NLL on all validation
-    windows, NLL held out)."""
+    NLL is kept (chosen on all validation windows: two numbers, so the held-out NLL below is slightly
+    optimistic). Then the priors' speed cap (PRIOR_SPEED_CAPS) and the temperature (TEMPERATURES):
+    with each recording left out in turn, the others fit the priors (as fully as the final fit) and the
+    left-out one is scored; the pair with the lowest pooled negative log probability of the best mode
+    on what was left out is kept, so that the probabilities hold on a recording they were not fitted
+    on; the priors are then fitted on all validation windows. With a single validation recording
+    nothing can be held out: the cap stays at its start (3 m/s), the temperature at 1. params: the
+    motion and the starting calibration (temperature 1); inputs: (v0, back_p, back_v, back_cov, tail,
+    tail_mask). Returns (params, NLL on all validation windows, NLL held out)."""
     run = _calibration_fn(config.calibration_steps, config.calibration_lr)
     screen = _calibration_fn(max(1, config.calibration_steps // SCREEN), config.calibration_lr)
     v0 = inputs[0]
@@ -214,8 +217,10 @@ def _calibrate(spec: ModeSpec, config: ModeFitConfig, dt_obs: float, params, inp
                      "log_accel_noise": jnp.full(1, np.log(accel_noise), jnp.float32)}
             log_mu = _filter_evidence(spec, rest | noise, *inputs[1:], dt_obs)
             nll = float(screen(cal, rest | noise, ones, log_mu, v0, winner)[1])
-            if best_fit is None or nll < best_fit[0]:
+            if np.isfinite(nll) and (best_fit is None or nll < best_fit[0]):
                 best_fit = (nll, noise, log_mu)
+    if best_fit is None:
+        raise InputError("mode calibration diverged at every noise level of its grid; lower calibration_lr")
     _, noise, log_mu = best_fit
     rest = rest | noise
     groups = np.unique(group)
@@ -227,7 +232,7 @@ def _calibrate(spec: ModeSpec, config: ModeFitConfig, dt_obs: float, params, inp
             logits = np.zeros((winner.shape[0], spec.modes))
             for g in groups:
                 part = group == g
-                cal_g, _ = screen(cal, with_cap, jnp.asarray(~part, jnp.float32), log_mu, v0, winner)
+                cal_g, _ = run(cal, with_cap, jnp.asarray(~part, jnp.float32), log_mu, v0, winner)
                 logits[part] = np.asarray(logits_from_evidence(with_cap | cal_g, log_mu, v0))[part]
             for t in TEMPERATURES:
                 z = logits / t
@@ -281,13 +286,7 @@ def _load_checkpoint(path, spec: ModeSpec, config: ModeFitConfig, digest: str, m
 
 def checkpoint_epoch(path) -> int:
     """How many epochs of stage 1 the mode checkpoint at path holds (0 if there is none)."""
-    if not Path(path).exists():
-        return 0
-    _, meta = files.load(path, CHECKPOINT_KIND, CHECKPOINT_VERSION)
-    epoch = meta.get("epoch")
-    if not isinstance(epoch, int) or epoch < 0:
-        raise DataFileError(path, f"checkpoint metadata is incomplete (epoch {epoch!r})")
-    return epoch
+    return network_training.checkpoint_epoch(path, CHECKPOINT_KIND, CHECKPOINT_VERSION)
 
 
 def fit_modes(spec: ModeSpec, train: ModeWindows, val: ModeWindows, config: ModeFitConfig = ModeFitConfig(),
