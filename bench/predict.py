@@ -16,7 +16,7 @@ implementations interleaved in `--rounds` rounds so that a change of load hits a
 - eager PyTorch: the network's rollout (the same equations and weights as sfmnn's, checked to
   agree within 1e-3 m) on the window resampled with numpy; with goals one rollout per goal, without
   the goal filter (so that row does less work than sfmnn's).
-- modes-3, modes-20: the shipped mode models (K paths and their probabilities from the back-test), if
+- modes-3, modes-20: the shipped mode models (K paths and their probabilities from the GPB1 filter), if
   installed.
 
     .venv/bin/python bench/predict.py [--rounds 5] [--seconds 0.4] [--walls] [--json PATH]

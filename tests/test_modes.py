@@ -224,10 +224,10 @@ def test_train_modes_command_then_inspect(tmp_path, capsys):
     info = json.loads(capsys.readouterr().out)
     assert info["kind"] == "modes" and {"turn_deg", "tau_s", "prior_at_1_m_s", "desired_speed_at_1_m_s"} <= set(info["modes"][0])
     assert main(["inspect", str(out)]) == 0
-    assert "a mode model of 3 modes" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "a mode model of 3 modes" in text and "after 4.8 s heading" in text and "probabilities: GPB1 filter" in text
     assert main(["train", "modes", "--data", str(out), "--out", str(tmp_path / "x.safetensors")]) == 1
     assert "--data-dir" in capsys.readouterr().err
-    assert "after 4.8 s heading" in capsys.readouterr().out if main(["inspect", str(out)]) == 0 else False
     (tmp_path / "x.safetensors.checkpoint").write_bytes(b"left over")
     assert main(["train", "modes", "--data-dir", str(data), "--out", str(tmp_path / "x.safetensors")]) == 1
     assert "pass --resume" in capsys.readouterr().err and not (tmp_path / "x.safetensors").exists()

@@ -291,13 +291,14 @@ def cmd_evaluate(args) -> None:
     methods = table_methods(data_dir, models, cfg, cache=cache, log=say)
     if args.modes:
         methods |= mode_methods(data_dir, args.protocol, ModeTableConfig(), cache=cache, log=say)
-    result = evaluate_eth_ucy(data_dir, methods, protocol=args.protocol, eth_true_time=args.eth_true_time)
+    answers = {} if args.out and args.modes else None  # what the mode columns answered, for their figures
+    result = evaluate_eth_ucy(data_dir, methods, protocol=args.protocol, eth_true_time=args.eth_true_time, answers=answers)
     if args.out:
         write_tables(result, args.out)
-        if args.modes:
+        if answers is not None:
             from sfmnn.experiments.mode_figures import mode_figures
 
-            mode_figures(data_dir, methods, args.protocol, args.out, args.eth_true_time)
+            mode_figures(answers, args.protocol, args.out)
     _emit(args, result | {"reference": {"source": "paper Table I (quoted, not measured)", "table": PAPER_TABLE}},
           markdown_table(result))
 

@@ -33,7 +33,8 @@ PAPER_TABLE = {
 
 
 def evaluate_eth_ucy(
-    data_dir, methods: dict[str, Method], protocol: str = "schoeller", eth_true_time: bool = False, scenes=SCENES
+    data_dir, methods: dict[str, Method], protocol: str = "schoeller", eth_true_time: bool = False, scenes=SCENES,
+    answers: dict | None = None,
 ) -> dict:
     """Score every method on every scene's test windows.
 
@@ -41,7 +42,9 @@ def evaluate_eth_ucy(
     (N, K)): scored by sfmnn.experiments.metrics.mode_scores (ade and fde best of K, and top1_ade,
     top1_fde, top1_accuracy, nll, ece). Returns {"protocol", "eth_true_time", "scenes": {scene: {method:
     {"ade", "fde", "n", ...}}}, "average": {method: {"ade", "fde", ...}}} with distances in m; an
-    average is the plain mean of the scenes' values.
+    average is the plain mean of the scenes' values. answers: if given, filled with what the
+    multi-mode methods answered, for figures: {scene: {"windows": the test Windows, "dt": s, method:
+    (paths, probabilities)}}.
     """
     result = {"protocol": protocol, "eth_true_time": eth_true_time, "scenes": {}, "average": {}}
     windows = {scene: scene_windows(data_dir, scene, "test", protocol) for scene in scenes}  # read all before predicting
@@ -56,6 +59,8 @@ def evaluate_eth_ucy(
                 if paths.shape[:1] + paths.shape[2:] != w.future.shape:
                     raise InputError(f"method {name} returned paths of shape {paths.shape}, expected (N, K) + {w.future.shape[1:]}")
                 row[name] = mode_scores(paths, probs, w.future, w.mask) | {"n": int(len(w.observed))}
+                if answers is not None:
+                    answers.setdefault(scene, {"windows": w, "dt": dt})[name] = (paths, probs)
                 continue
             predicted = np.asarray(answer)
             if predicted.shape != w.future.shape:

@@ -138,15 +138,11 @@ def mode_scores(
             and np.allclose(probabilities.sum(axis=1), 1.0, rtol=0.0, atol=1e-6)):
         raise InputError("probabilities must be finite, non-negative and sum to 1 over the K modes of each window")
     ade_k, fde_k = _per_mode(predicted, truth, mask)
-    rows = np.arange(len(ade_k))
-    top = np.argmax(probabilities, axis=1)
-    best = np.argmin(ade_k, axis=1)
-    correct = top == best
-    table = _reliability_bins(probabilities[rows, top], correct, bins)
+    rows, top, best, table = _top1(probabilities, ade_k, bins)
     ece = float(np.nansum(np.abs(table["accuracy"] - table["confidence"]) * table["count"]) / len(rows))
     return {"ade": float(ade_k.min(axis=1).mean()), "fde": float(fde_k.min(axis=1).mean()),
             "top1_ade": float(ade_k[rows, top].mean()), "top1_fde": float(fde_k[rows, top].mean()),
-            "top1_accuracy": float(correct.mean()),
+            "top1_accuracy": float((top == best).mean()),
             "nll": float(-np.log(np.maximum(probabilities[rows, best], 1e-300)).mean()), "ece": ece}
 
 
@@ -155,15 +151,18 @@ def top1_reliability(predicted: np.ndarray, probabilities: np.ndarray, truth: np
     """The reliability diagram behind `mode_scores`' ece: per equal-width bin of the top-1 probability,
     the mean probability ("confidence"), how often the top mode is the one best in ADE ("accuracy";
     NaN where the bin is empty) and the number of windows ("count"), each (bins,)."""
-    ade_k, _ = _per_mode(predicted, truth, mask)
+    return _top1(np.asarray(probabilities, float), _per_mode(predicted, truth, mask)[0], bins)[3]
+
+
+def _top1(probabilities: np.ndarray, ade_k: np.ndarray, bins: int):
+    """(rows, the most probable mode (N,), the mode best in ADE (N,), the reliability bins of the top-1
+    probability as `top1_reliability` returns them)."""
     rows = np.arange(len(ade_k))
-    top = np.argmax(probabilities, axis=1)
-    return _reliability_bins(np.asarray(probabilities, float)[rows, top], top == np.argmin(ade_k, axis=1), bins)
-
-
-def _reliability_bins(confidence: np.ndarray, correct: np.ndarray, bins: int) -> dict[str, np.ndarray]:
+    top, best = np.argmax(probabilities, axis=1), np.argmin(ade_k, axis=1)
+    confidence, correct = probabilities[rows, top], top == best
     which = np.minimum((confidence * bins).astype(int), bins - 1)
     count = np.bincount(which, minlength=bins).astype(float)
     with np.errstate(invalid="ignore"):
-        return {"confidence": np.bincount(which, confidence, bins) / count, "accuracy": np.bincount(which, correct.astype(float), bins) / count,
-                "count": count}
+        table = {"confidence": np.bincount(which, confidence, bins) / count, "accuracy": np.bincount(which, correct.astype(float), bins) / count,
+                 "count": count}
+    return rows, top, best, table

@@ -5,8 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sfmnn.data import eth_ucy
-from sfmnn.experiments.benchmark import LABELS, PAPER_ORDER, Method
+from sfmnn.experiments.benchmark import LABELS, PAPER_ORDER
 from sfmnn.experiments.metrics import top1_reliability
 from sfmnn.experiments.mode_methods import MODE_COLUMNS
 from sfmnn.experiments.plots import pyplot, save_figure
@@ -73,32 +72,28 @@ def plot_reliability(tables: dict, path: Path, title: str) -> Path:
     return save_figure(fig, path)
 
 
-def mode_figures(data_dir, methods: dict[str, Method], protocol: str, out: Path, eth_true_time: bool = False) -> list[str]:
-    """For each SFM-NN mode column of `methods` with more than one mode (MODE_COLUMNS), modes_<column>_<protocol>.png
-    (EXAMPLES test windows per scene) and reliability_<column>_<protocol>.png (the test windows of all
-    scenes); returns the file names written."""
-    names = []
-    data = {scene: eth_ucy.scene_windows(data_dir, scene, "test", protocol) for scene in PAPER_ORDER}
-    for column, predict in methods.items():
-        if column not in MODE_COLUMNS or MODE_COLUMNS[column].modes < 2:
-            continue
+def mode_figures(answers: dict, protocol: str, out: Path) -> list[str]:
+    """For each SFM-NN mode column with more than one mode (MODE_COLUMNS) in `answers` (what
+    sfmnn.experiments.benchmark.evaluate_eth_ucy filled in), modes_<column>_<protocol>.png (EXAMPLES
+    test windows per scene) and reliability_<column>_<protocol>.png (the test windows of all scenes);
+    returns the file names written."""
+    names, scenes = [], [s for s in PAPER_ORDER if s in answers]
+    columns = [c for c in MODE_COLUMNS if MODE_COLUMNS[c].modes > 1 and scenes and all(c in answers[s] for s in scenes)]
+    for column in columns:
         examples, tables, pooled = {}, {}, []
-        for scene, w in data.items():
-            answer = predict(w.observed, eth_ucy.step_seconds(scene, eth_true_time), scene)
-            if not isinstance(answer, tuple):
-                break
-            paths, probs = (np.asarray(a) for a in answer)
-            pick = example_windows(w.observed, eth_ucy.step_seconds(scene, eth_true_time))
+        for scene in scenes:
+            w, dt = answers[scene]["windows"], answers[scene]["dt"]
+            paths, probs = answers[scene][column]
+            pick = example_windows(w.observed, dt)
             examples[scene] = (w.observed[pick], w.future[pick], w.mask[pick], paths[pick], probs[pick])
             tables[LABELS[scene]] = top1_reliability(paths, probs, w.future, w.mask)
             pooled.append((paths, probs, w.future, w.mask))
-        else:
-            stem = column.replace("SFM-NN ", "").replace("@", "").replace(" ", "_")
-            tables["pooled"] = top1_reliability(*(np.concatenate(a) for a in zip(*pooled)))
-            names.append(plot_mode_examples(examples, out / f"modes_{stem}_{protocol}.png",
-                                            f"{column}, protocol {protocol}: {EXAMPLES} test windows per scene (seeded draw)").name)
-            names.append(plot_reliability(tables, out / f"reliability_{stem}_{protocol}.png",
-                                          f"{column}, protocol {protocol}: top-1 reliability").name)
+        stem = column.replace("SFM-NN ", "").replace("@", "").replace(" ", "_")
+        tables["pooled"] = top1_reliability(*(np.concatenate(a) for a in zip(*pooled)))
+        names.append(plot_mode_examples(examples, out / f"modes_{stem}_{protocol}.png",
+                                        f"{column}, protocol {protocol}: {EXAMPLES} test windows per scene (seeded draw)").name)
+        names.append(plot_reliability(tables, out / f"reliability_{stem}_{protocol}.png",
+                                      f"{column}, protocol {protocol}: top-1 reliability").name)
     return names
 
 

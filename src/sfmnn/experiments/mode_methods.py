@@ -19,16 +19,17 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from sfmnn.data import eth_ucy
 from sfmnn.experiments.benchmark import Method
 from sfmnn.experiments.table_methods import cached_training
-from sfmnn.learn.modes import ModeModel, ModeSpec, at_times, load_modes, mode_logits, save_modes
+from sfmnn.learn.modes import ModeModel, ModeSpec, at_times, compiled_mode_logits, load_modes, save_modes
 from sfmnn.learn.train_modes import ModeFitConfig, ModeWindows, fit_modes
-from sfmnn.predict.mode_states import filter_inputs
-from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights
+from sfmnn.predict.mode_states import filter_inputs, filter_weights
+from sfmnn.predict.state_estimate import TrackingNoise
 from sfmnn.version import __version__
 
 MODE_COLUMNS = {"SFM-NN real": ModeSpec(1), "SFM-NN modes@3": ModeSpec(3), "SFM-NN modes@20": ModeSpec(20, standing=True)}
@@ -54,15 +55,18 @@ def mode_windows(observed: np.ndarray, dt: float, future: np.ndarray | None = No
     n, t = observed.shape[:2]
     last = observed[:, -1]
     rel = observed - last[:, None]
-    wp, wv, _ = kalman_weights((np.arange(t, dtype=np.float64) * dt)[None], np.ones((1, t), bool), noise)
+    wp, wv, _ = filter_weights(t, float(dt), noise)
     back_p, back_v, back_cov, tail, tail_mask = filter_inputs(rel, dt, noise)
     if future is None:
         future, mask = np.zeros((n, 1, 2)), np.zeros((n, 1), bool)
     windows = ModeWindows(
-        p0=np.einsum("t,ntc->nc", wp[0], rel), v0=np.einsum("t,ntc->nc", wv[0], rel),
+        p0=np.einsum("t,ntc->nc", wp, rel), v0=np.einsum("t,ntc->nc", wv, rel),
         future=np.asarray(future, np.float64) - last[:, None], mask=np.asarray(mask, bool),
         back_p=back_p, back_v=back_v, back_cov=back_cov, tail=tail, tail_mask=tail_mask, dt_obs=float(dt), origin=origin or {})
     return last, windows
+
+
+_at_times = jax.jit(at_times, static_argnums=(0, 4, 5))  # (spec, params, p0, v0, dt_obs, count, back_v)
 
 
 def predict_modes(model: ModeModel, observed: np.ndarray, dt: float, horizon_steps: int,
@@ -72,8 +76,8 @@ def predict_modes(model: ModeModel, observed: np.ndarray, dt: float, horizon_ste
     last, w = mode_windows(observed, dt, noise=noise)
     params = {k: jnp.asarray(v) for k, v in model.params.items()}
     a = {k: jnp.asarray(getattr(w, k), jnp.float32) for k in ("p0", "v0", "back_p", "back_v", "back_cov", "tail", "tail_mask")}
-    paths = np.asarray(at_times(model.spec, params, a["p0"], a["v0"], float(dt), horizon_steps, a["back_v"]), np.float64)
-    logp = np.asarray(mode_logits(model.spec, params, a["v0"], a["back_p"], a["back_v"], a["back_cov"], a["tail"], a["tail_mask"], float(dt)),
+    paths = np.asarray(_at_times(model.spec, params, a["p0"], a["v0"], float(dt), horizon_steps, a["back_v"]), np.float64)
+    logp = np.asarray(compiled_mode_logits(model.spec, params, a["v0"], a["back_p"], a["back_v"], a["back_cov"], a["tail"], a["tail_mask"], float(dt)),
                       np.float64)
     probs = np.exp(logp - logp.max(axis=1, keepdims=True))
     return last[:, None, None] + paths, probs / probs.sum(axis=1, keepdims=True)

@@ -181,10 +181,11 @@ def _table_section(out: Path, models: dict, quick: bool, data_dir, summary: dict
         start = time.perf_counter()
         methods = table_methods(folder, columns, cfg, cache=out / "models", log=say)
         modes = mode_methods(folder, protocol, mode_cfg, cache=out / "models", log=say)
-        result = evaluate_eth_ucy(folder, methods | modes, protocol=protocol)
+        answers = {}
+        result = evaluate_eth_ucy(folder, methods | modes, protocol=protocol, answers=answers)
         write_tables(result, out)
         summary["table"][protocol] = result
-        figures = mode_figures(folder, modes, protocol, out)
+        figures = mode_figures(answers, protocol, out)
         lines += [f"Protocol `{protocol}` ({time.perf_counter() - start:.0f} s). SFM-NN columns: "
                   "`models/net1-paper.safetensors` rolled out from the paper's input (the last 0.9 s resampled), "
                   "`models/net1.safetensors` through the Predictor (its state estimate and input rules), and the mode "

@@ -33,7 +33,7 @@ def motion_matrices(dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _matmul(a, b):
     """a @ b over a batch of small matrices, as a broadcast product and sum: XLA's CPU backend runs a
-    batch of 4x4 products as a dot about ten times slower than this fused loop (measured on 8837 x 4 x 4)."""
+    batch of 4x4 products as a batched dot, far slower than this fused loop (bench/gpb1.py)."""
     return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
 
 

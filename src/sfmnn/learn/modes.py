@@ -196,6 +196,9 @@ def mode_logits(spec: ModeSpec, params, v0, back_p, back_v, back_cov, tail, tail
     return logits_from_evidence(params, filter_evidence(spec, params, back_p, back_v, back_cov, tail, tail_mask, dt_obs), v0)
 
 
+compiled_mode_logits = jax.jit(mode_logits, static_argnums=(0, 8))  # the same, compiled (the Predictor's and the benchmark's)
+
+
 READOUT_HORIZON = 48  # rollout steps (4.8 s) of the readout's "after" columns
 
 
@@ -269,5 +272,6 @@ def load_modes(path) -> ModeModel:
     return ModeModel(spec, params, training, trained_on, metrics)
 
 
-__all__ = ["BACKTEST", "DT", "KIND", "ModeModel", "ModeSpec", "at_times", "desired_velocity", "filter_evidence", "filter_readout", "init_params",
-           "load_modes", "logits_from_evidence", "mode_logits", "state_covariance", "mode_paths", "param_shapes", "readout", "save_modes"]
+__all__ = ["BACKTEST", "DT", "KIND", "ModeModel", "ModeSpec", "at_times", "compiled_mode_logits", "desired_velocity",
+           "filter_evidence", "filter_readout", "init_params", "load_modes", "logits_from_evidence", "mode_logits", "mode_paths",
+           "param_shapes", "readout", "save_modes", "state_covariance"]

@@ -41,6 +41,8 @@ import optax
 from sfmnn import files
 from sfmnn.data.synthetic import TRAIN, VAL, Dataset, load_dataset
 from sfmnn.errors import DataFileError, InputError
+from sfmnn.learn.checkpoint import check_same_run, optimizer_tensors, restore_optimizer
+from sfmnn.learn.checkpoint import checkpoint_epoch as epochs_in_checkpoint
 from sfmnn.learn.features import WINDOW, Features, Samples, dataset_samples
 from sfmnn.learn.model import Model
 from sfmnn.learn.nets import NetSpec, Params, apply, check_params, init
@@ -139,8 +141,7 @@ def _digest(*arrays) -> str:
 
 
 def _save_checkpoint(path, cfg: TrainConfig, digest: str, params, opt_state, train_hist, val_hist):
-    tensors = {f"params/{k}": np.asarray(v) for k, v in params.items()}
-    tensors |= {f"opt/{i:03d}": np.asarray(v) for i, v in enumerate(jax.tree_util.tree_leaves(opt_state))}
+    tensors = {f"params/{k}": np.asarray(v) for k, v in params.items()} | optimizer_tensors(opt_state)
     tensors |= {"history/train_mse": np.asarray(train_hist, np.float32), "history/val_mse": np.asarray(val_hist, np.float32)}
     meta = {"config": asdict(cfg), "epoch": len(train_hist), "data_digest": digest}
     files.save(path, tensors, CHECKPOINT_KIND, CHECKPOINT_VERSION, meta)
@@ -154,40 +155,21 @@ def _load_checkpoint(path, cfg: TrainConfig, digest: str, params, opt_state):
         epoch = int(meta["epoch"])
     except (KeyError, TypeError, ValueError) as exc:
         raise DataFileError(path, f"checkpoint metadata is incomplete ({exc})") from None
-    was, now = asdict(saved), asdict(cfg)
-    differ = ", ".join(f"{k} {was[k]!r} there, {v!r} here" for k, v in now.items() if k != "epochs" and was[k] != v)
-    if differ:
-        raise InputError(f"checkpoint {path} belongs to another training config ({differ}); delete it or choose another path")
-    if meta.get("data_digest") != digest:
-        raise InputError(f"checkpoint {path} was trained on other data; delete it or choose another path")
-    if epoch > cfg.epochs:
-        raise InputError(f"checkpoint {path} already has {epoch} epochs, more than the {cfg.epochs} asked for")
+    check_same_run(path, asdict(saved), asdict(cfg), meta.get("data_digest"), digest, epoch, cfg.epochs)
     try:
         params = check_params(cfg.spec, {k[len("params/"):]: v for k, v in t.items() if k.startswith("params/")})
     except InputError as exc:
         raise DataFileError(path, str(exc)) from None
-    leaves, tree = jax.tree_util.tree_flatten(opt_state)
-    saved_leaves = [t.get(f"opt/{i:03d}") for i in range(len(leaves))]
-    if any(s is None or s.size != np.size(leaf) or s.dtype != np.asarray(leaf).dtype for s, leaf in zip(saved_leaves, leaves)):
-        raise DataFileError(path, "optimizer state does not match the network")
-    saved_leaves = [s.reshape(np.shape(leaf)) for s, leaf in zip(saved_leaves, leaves)]  # io stores scalars as (1,)
+    opt_state = restore_optimizer(path, t, opt_state, "network")
     hist = [t.get("history/train_mse"), t.get("history/val_mse")]
     if any(h is None or h.shape != (epoch,) for h in hist):
         raise DataFileError(path, f"history does not cover its {epoch} epochs")
-    opt_state = jax.tree_util.tree_unflatten(tree, [jnp.asarray(s) for s in saved_leaves])
     return params, opt_state, list(hist[0]), list(hist[1])
 
 
-def checkpoint_epoch(path, kind: str = CHECKPOINT_KIND, version: int = CHECKPOINT_VERSION) -> int:
-    """How many epochs the checkpoint file at path holds (0 if there is none); DataFileError if damaged.
-    kind, version: the checkpoint's (the networks' by default; the mode models' in learn.train_modes)."""
-    if not Path(path).exists():
-        return 0
-    _, meta = files.load(path, kind, version)
-    epoch = meta.get("epoch")
-    if not isinstance(epoch, int) or epoch < 0:
-        raise DataFileError(path, f"checkpoint metadata is incomplete (epoch {epoch!r})")
-    return epoch
+def checkpoint_epoch(path) -> int:
+    """How many epochs the network checkpoint file at path holds (0 if there is none); DataFileError if damaged."""
+    return epochs_in_checkpoint(path, CHECKPOINT_KIND, CHECKPOINT_VERSION)
 
 
 def initial_params(config: TrainConfig, init_mass: float = 1.0) -> Params:

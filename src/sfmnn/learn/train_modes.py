@@ -20,7 +20,7 @@ result, so it is simply run again).
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from functools import lru_cache
 from os import PathLike
 from pathlib import Path
@@ -32,7 +32,8 @@ import optax
 
 from sfmnn import files
 from sfmnn.errors import DataFileError, InputError
-from sfmnn.learn import train as network_training
+from sfmnn.learn.checkpoint import check_same_run, optimizer_tensors, restore_optimizer
+from sfmnn.learn.checkpoint import checkpoint_epoch as epochs_in_checkpoint
 from sfmnn.learn.minibatch import minibatch_epoch
 from sfmnn.learn.modes import BACKTEST, ModeModel, ModeSpec, at_times, filter_evidence, init_params, logits_from_evidence
 
@@ -245,48 +246,37 @@ def _calibrate(spec: ModeSpec, config: ModeFitConfig, dt_obs: float, params, inp
     return rest | fitted | chosen, float(nll), (min(scores.values()) if chosen else float(nll))
 
 
+def _run_settings(spec: ModeSpec, config: ModeFitConfig) -> dict:
+    """What a checkpoint must share with the run that resumes it (all but the epochs)."""
+    return {"modes": spec.modes, "standing": spec.standing} | asdict(config)
+
+
 def _save_checkpoint(path, spec: ModeSpec, config: ModeFitConfig, digest: str, epoch: int, motion, opt_state, best, best_ade,
                      best_epoch):
     tensors = {f"motion/{k}": np.asarray(v) for k, v in motion.items()} | {f"best/{k}": np.asarray(v) for k, v in best.items()}
-    tensors |= {f"opt/{i:03d}": np.asarray(v) for i, v in enumerate(jax.tree_util.tree_leaves(opt_state))}
-    meta = {"modes": spec.modes, "standing": spec.standing, "config": asdict(config), "data_digest": digest, "epoch": epoch,
-            "best_ade": float(best_ade), "best_epoch": best_epoch}
-    files.save(path, tensors, CHECKPOINT_KIND, CHECKPOINT_VERSION, meta)
+    meta = {"settings": _run_settings(spec, config), "data_digest": digest, "epoch": epoch, "best_ade": float(best_ade),
+            "best_epoch": best_epoch}
+    files.save(path, tensors | optimizer_tensors(opt_state), CHECKPOINT_KIND, CHECKPOINT_VERSION, meta)
 
 
 def _load_checkpoint(path, spec: ModeSpec, config: ModeFitConfig, digest: str, motion, opt_state):
     """(epoch, motion, opt_state, best, best_ade, best_epoch) from a checkpoint of this very run."""
     t, meta = files.load(path, CHECKPOINT_KIND, CHECKPOINT_VERSION)
     try:
-        saved_spec = ModeSpec(int(meta["modes"]), bool(meta["standing"]))
-        saved = ModeFitConfig(**{f.name: meta["config"][f.name] for f in fields(ModeFitConfig)})
+        was = dict(meta["settings"])
         epoch, best_ade, best_epoch = int(meta["epoch"]), float(meta["best_ade"]), int(meta["best_epoch"])
     except (KeyError, TypeError, ValueError) as exc:
         raise DataFileError(path, f"checkpoint metadata is incomplete ({exc})") from None
-    was, now = asdict(saved), asdict(config)
-    differ = ", ".join(f"{k} {was[k]!r} there, {v!r} here" for k, v in now.items() if k != "epochs" and was[k] != v)
-    if saved_spec != spec:
-        differ = f"{saved_spec.modes} modes there, {spec.modes} here" + (", " + differ if differ else "")
-    if differ:
-        raise InputError(f"checkpoint {path} belongs to another training ({differ}); delete it or choose another path")
-    if meta.get("data_digest") != digest:
-        raise InputError(f"checkpoint {path} was trained on other windows; delete it or choose another path")
-    if epoch > config.epochs:
-        raise InputError(f"checkpoint {path} already has {epoch} epochs, more than the {config.epochs} asked for")
-    restored = {}
-    for group in ("motion", "best"):
-        restored[group] = {k: jnp.asarray(files.require(path, t, f"{group}/{k}", np.shape(v), np.float32)) for k, v in motion.items()}
-    leaves, tree = jax.tree_util.tree_flatten(opt_state)
-    saved_leaves = [t.get(f"opt/{i:03d}") for i in range(len(leaves))]
-    if any(a is None or a.size != np.size(leaf) or a.dtype != np.asarray(leaf).dtype for a, leaf in zip(saved_leaves, leaves)):
-        raise DataFileError(path, "optimizer state does not match the mode model")
-    opt_state = jax.tree_util.tree_unflatten(tree, [jnp.asarray(a.reshape(np.shape(leaf))) for a, leaf in zip(saved_leaves, leaves)])
+    check_same_run(path, was, _run_settings(spec, config), meta.get("data_digest"), digest, epoch, config.epochs, "windows")
+    restored = {group: {k: jnp.asarray(files.require(path, t, f"{group}/{k}", np.shape(v), np.float32)) for k, v in motion.items()}
+                for group in ("motion", "best")}
+    opt_state = restore_optimizer(path, t, opt_state, "mode model")
     return epoch, restored["motion"], opt_state, restored["best"], best_ade, best_epoch
 
 
 def checkpoint_epoch(path) -> int:
     """How many epochs of stage 1 the mode checkpoint at path holds (0 if there is none)."""
-    return network_training.checkpoint_epoch(path, CHECKPOINT_KIND, CHECKPOINT_VERSION)
+    return epochs_in_checkpoint(path, CHECKPOINT_KIND, CHECKPOINT_VERSION)
 
 
 def fit_modes(spec: ModeSpec, train: ModeWindows, val: ModeWindows, config: ModeFitConfig = ModeFitConfig(),

@@ -24,21 +24,21 @@ def filter_inputs(samples: np.ndarray, dt: float, noise: TrackingNoise = Trackin
         raise ValueError(f"the mode filter needs more than {BACKTEST + 1} samples, got {t}")
     complete = np.isfinite(samples).all(axis=(1, 2))
     z = np.where(complete[:, None, None], samples, 0.0)
-    wp, wv, cov = _weights(b, float(dt), noise)
+    wp, wv, cov = filter_weights(b, float(dt), noise)
     back_p = np.einsum("t,ntc->nc", wp, z[:, :b])
     back_v = np.einsum("t,ntc->nc", wv, z[:, :b])
     return back_p, back_v, np.repeat(cov[None], n, axis=0), z[:, b:], np.repeat(complete[:, None], BACKTEST, axis=1)
 
 
 @functools.lru_cache(maxsize=16)
-def _weights(b: int, dt: float, noise: TrackingNoise) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The filter's position and velocity maps (b,) after b samples dt s apart, and its covariance (3,)
-    (fixed: cached; read-only)."""
-    wp, wv, cov = kalman_weights((np.arange(b, dtype=np.float64) * dt)[None], np.ones((1, b), bool), noise)
+def filter_weights(count: int, dt: float, noise: TrackingNoise) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The constant-velocity filter's position and velocity maps (count,) after `count` samples dt s
+    apart, and its covariance (3,) then (they depend on the time steps only: cached; read-only)."""
+    wp, wv, cov = kalman_weights((np.arange(count, dtype=np.float64) * dt)[None], np.ones((1, count), bool), noise)
     out = wp[0], wv[0], cov[0]
     for a in out:
         a.setflags(write=False)
     return out
 
 
-__all__ = ["filter_inputs"]
+__all__ = ["filter_inputs", "filter_weights"]

@@ -331,11 +331,10 @@ def _cov_json(cov: np.ndarray | None):
 def json_data(pred: Prediction, ids=None) -> dict:
     """The dict `write_json` writes (JSON-ready: lists and floats)."""
     ids = _check(pred, ids)
-    peds = []
+    peds, alternatives = [], _alternatives(pred)
     for i, pid in enumerate(ids):
         entry = {"id": str(pid), "status": str(pred.status[i]), "positions": np.round(pred.positions[i], 6).tolist(),
                  "covariance": _cov_json(None if pred.covariance is None else pred.covariance[i])}
-        alternatives = _alternatives(pred)
         if alternatives is not None:  # "goals": [{"goal", "prob", ...}], or "modes": [{"mode", "prob", ...}] most probable first
             name, paths, probs, cov = alternatives
             entry[name + "s"] = [{name: g, "prob": float(probs[i, g]), "positions": np.round(paths[i, g], 6).tolist(),

@@ -75,7 +75,7 @@ from sfmnn.errors import InputError
 from sfmnn.files import file_kind
 from sfmnn.learn.features import WINDOW
 from sfmnn.learn.model import Model, load_model
-from sfmnn.learn.modes import BACKTEST, ModeModel, load_modes, mode_logits, mode_paths
+from sfmnn.learn.modes import BACKTEST, ModeModel, compiled_mode_logits, load_modes, mode_paths
 from sfmnn.learn.modes import DT as MODE_DT
 from sfmnn.learn.modes import KIND as MODES_KIND
 from sfmnn.predict.dynamics_kernel import rollout_paths
@@ -350,7 +350,7 @@ class Predictor:
         back = [np.asarray(a, np.float32) for a in filter_inputs(samples, MODE_OBS_DT, self.tracking_noise)]
         earlier = np.where(back[4][:, :1], back[1], v0)  # the velocity 2 s before (the trends'); v0 if not seen then
         launched = _mode_rollout(self.spec, self._params, v0, earlier, steps)
-        logp = np.asarray(_mode_logits(self.spec, self._params, v0, *back, MODE_OBS_DT), np.float64)[:n]
+        logp = np.asarray(compiled_mode_logits(self.spec, self._params, v0, *back, MODE_OBS_DT), np.float64)[:n]
         probs = np.exp(logp - logp.max(axis=1, keepdims=True))
         probs[hist.status >= STILL_] = 1.0  # standing: no direction shown
         probs /= probs.sum(axis=1, keepdims=True)
@@ -580,9 +580,6 @@ def _mode_rollout(spec, params, v0, back_v, steps: int):
     velocities back_v (B, 2) seen MODE_OBS_DT * BACKTEST s earlier."""
     path = mode_paths(spec, params, jnp.zeros_like(v0), v0, steps, back_v, BACKTEST * MODE_OBS_DT)  # (B, K, steps, 2)
     return jnp.transpose(path, (2, 3, 0, 1)).reshape(steps, 2, -1)
-
-
-_mode_logits = jax.jit(mode_logits, static_argnums=(0, 8))  # (spec, params, v0, back_p, back_v, back_cov, tail, tail_mask, dt_obs)
 
 
 def load_any(path) -> Model | ModeModel:
