@@ -299,11 +299,30 @@ def test_output_step_and_horizon(net1):
 
 
 def test_varying_numbers_of_pedestrians_share_one_compiled_call(net1):
+    net1.predict(walk(1))  # one pedestrian has a bucket of its own (1), 2 .. 8 share one (8)
     net1.predict(walk(3))
     before = dynamics_kernel.rollout_paths._cache_size()
     for n in (1, 2, 5, 7, 8):
         net1.predict(walk(n))
     assert dynamics_kernel.rollout_paths._cache_size() == before
+
+
+@pytest.mark.parametrize("kind", ["net1", "net2", "modes-3"])
+def test_one_pedestrian_alone_is_predicted_as_among_others(kind):
+    """Alone, a pedestrian runs in a batch of one (scalar code); among others in a batch of 8. The
+    answers agree to float32 rounding."""
+    pred = Predictor.from_pretrained(kind)
+    rng = np.random.default_rng(3)
+    pos = walk(5, T=12, heading=0.7) + rng.normal(0, 0.02, (5, 12, 2))
+    goals = np.array([[10.0, 8.0], [-6.0, 9.0], [3.0, -9.0]]) if kind == "net2" else None
+    alone, among = pred.predict(pos[:1], goals=goals), pred.predict(pos, goals=goals)
+    np.testing.assert_allclose(alone.positions[0], among.positions[0], atol=2e-5)
+    assert np.abs(alone.positions[0] - pos[0, -1]).max() > 1.0  # it moved
+    if kind == "net2":
+        np.testing.assert_allclose(alone.goal_probs[0], among.goal_probs[0], atol=1e-5)
+    if kind == "modes-3":
+        np.testing.assert_allclose(alone.mode_probs[0], among.mode_probs[0], atol=1e-5)
+        np.testing.assert_allclose(alone.mode_paths[0], among.mode_paths[0], atol=2e-5)
 
 
 def test_warmup_compiles_the_shape_of_the_loop(net1):

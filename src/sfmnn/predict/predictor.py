@@ -167,7 +167,9 @@ class Prediction:
 
 
 def _bucket(n: int) -> int:
-    return max(MIN_BUCKET, 1 << max(0, n - 1).bit_length())
+    """Padded batch size for n pedestrians: 1 for one (its scalar loop runs in about half the time
+    of a batch of 8, docs/benchmarks.md), else the next power of two from MIN_BUCKET."""
+    return 1 if n == 1 else max(MIN_BUCKET, 1 << max(0, n - 1).bit_length())
 
 
 def _fail(message: str):
