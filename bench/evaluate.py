@@ -38,6 +38,7 @@ def _median_time(fn, repeats):
 def _from_nothing(data_dir) -> None:
     """The full table (schoeller), every model trained into an empty cache: seconds per part and in all."""
     from sfmnn.experiments.mode_methods import ModeTableConfig, mode_methods
+    from sfmnn.experiments.per_scene import train_per_scene
 
     cache = Path(tempfile.mkdtemp(prefix="sfmnn-bench-empty-"))
     parts, start = {}, time.perf_counter()
@@ -45,11 +46,14 @@ def _from_nothing(data_dir) -> None:
     parts["SFM-NN recipes (net1-paper, net1)"] = time.perf_counter() - start
     mark = time.perf_counter()
     methods = table_methods(data_dir, models, TableConfig(), cache=cache)
-    evaluate_eth_ucy(data_dir, methods)
-    parts["CV, CA, FF x2, LSTM x2 (trainings included), SFM-NN x2"] = time.perf_counter() - mark
+    parts["FF, LSTM on synthetic data (simulation included)"] = time.perf_counter() - mark
     mark = time.perf_counter()
-    evaluate_eth_ucy(data_dir, mode_methods(data_dir, "schoeller", ModeTableConfig(), cache=cache))
-    parts["SFM-NN real, modes@3, modes@20, CV-S@3, CV-S@20 (trainings included)"] = time.perf_counter() - mark
+    methods |= mode_methods(data_dir, "schoeller", ModeTableConfig(), cache=cache)
+    train_per_scene(methods, SCENES)
+    parts[f"leave-one-out trainings: FF, LSTM, SFM-NN real, modes@3, modes@20, CV-S ({os.cpu_count()} at a time)"] = time.perf_counter() - mark
+    mark = time.perf_counter()
+    evaluate_eth_ucy(data_dir, methods)
+    parts["scoring every column on the five test scenes"] = time.perf_counter() - mark
     total = time.perf_counter() - start
     print("full table from nothing (schoeller), one run:\n")
     print("| part | seconds |\n|---|---|")

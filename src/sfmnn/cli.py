@@ -292,7 +292,7 @@ def cmd_evaluate(args) -> None:
     if args.modes:
         methods |= mode_methods(data_dir, args.protocol, ModeTableConfig(), cache=cache, log=say)
     answers = {} if args.out and args.modes else None  # what the mode columns answered, for their figures
-    result = evaluate_eth_ucy(data_dir, methods, protocol=args.protocol, eth_true_time=args.eth_true_time, answers=answers)
+    result = evaluate_eth_ucy(data_dir, methods, protocol=args.protocol, eth_true_time=args.eth_true_time, answers=answers, log=say)
     if args.out:
         write_tables(result, args.out)
         if answers is not None:

@@ -16,6 +16,7 @@ import numpy as np
 from sfmnn.data.eth_ucy import FUTURE_STEPS, SCENES, scene_windows, step_seconds
 from sfmnn.errors import InputError
 from sfmnn.experiments.metrics import ade, fde, mode_scores, scene_mean
+from sfmnn.experiments.per_scene import train_per_scene
 
 Method = Callable[[np.ndarray, float, str], np.ndarray]
 
@@ -34,7 +35,7 @@ PAPER_TABLE = {
 
 def evaluate_eth_ucy(
     data_dir, methods: dict[str, Method], protocol: str = "schoeller", eth_true_time: bool = False, scenes=SCENES,
-    answers: dict | None = None,
+    answers: dict | None = None, workers: int | None = None, log=None,
 ) -> dict:
     """Score every method on every scene's test windows.
 
@@ -44,10 +45,12 @@ def evaluate_eth_ucy(
     {"ade", "fde", "n", ...}}}, "average": {method: {"ade", "fde", ...}}} with distances in m; an
     average is the plain mean of the scenes' values. answers: if given, filled with what the
     multi-mode methods answered, for figures: {scene: {"windows": the test Windows, "dt": s, method:
-    (paths, probabilities)}}.
+    (paths, probabilities)}}. Leave-one-out models (sfmnn.experiments.per_scene) are all trained
+    first, `workers` at a time (default: one per core); log(message) hears of an interruption.
     """
     result = {"protocol": protocol, "eth_true_time": eth_true_time, "scenes": {}, "average": {}}
     windows = {scene: scene_windows(data_dir, scene, "test", protocol) for scene in scenes}  # read all before predicting
+    train_per_scene(methods, scenes, workers, log)
     for scene in scenes:
         w = windows[scene]
         dt = step_seconds(scene, eth_true_time)

@@ -25,6 +25,7 @@ import numpy as np
 
 from sfmnn.data import eth_ucy
 from sfmnn.experiments.benchmark import Method
+from sfmnn.experiments.per_scene import PerScene
 from sfmnn.experiments.table_methods import cached_training
 from sfmnn.learn.modes import ModeModel, ModeSpec, at_times, compiled_mode_logits, load_modes, save_modes
 from sfmnn.learn.train_modes import ModeFitConfig, ModeWindows, fit_modes
@@ -125,9 +126,8 @@ def mode_methods(data_dir, protocol: str, cfg: ModeTableConfig = ModeTableConfig
     for name in cfg.columns:
         if name in MODE_COLUMNS:
             spec = MODE_COLUMNS[name]
-            trained: dict[str, ModeModel] = {}  # scene -> model, so that asking again neither loads nor trains
 
-            def predict(observed, dt, scene, spec=spec, name=name, trained=trained):
+            def train_scene(scene, spec=spec, name=name):
                 record = {"sfmnn": __version__, "fit": asdict(cfg.fit), "noise": asdict(cfg.noise), "data": "eth_ucy leave-one-out",
                           "scene": scene, "protocol": protocol, "modes": spec.modes, "standing": spec.standing}
 
@@ -136,25 +136,25 @@ def mode_methods(data_dir, protocol: str, cfg: ModeTableConfig = ModeTableConfig
                     return fit_modes(spec, eth_ucy_mode_windows(data_dir, scene, "train", protocol, cfg.noise),
                                      eth_ucy_mode_windows(data_dir, scene, "val", protocol, cfg.noise), cfg.fit)
 
-                if scene not in trained:
-                    name_in_cache = f"modes{spec.modes}{'s' if spec.standing else ''}_loo_{scene}_{protocol}"
-                    trained[scene] = cached_training(where(name_in_cache), record, train, load_modes, save_modes)
-                paths, probs = predict_modes(trained[scene], observed, dt, horizon, cfg.noise)
+                name_in_cache = f"modes{spec.modes}{'s' if spec.standing else ''}_loo_{scene}_{protocol}"
+                return cached_training(where(name_in_cache), record, train, load_modes, save_modes)
+
+            def answer(model, observed, dt, spec=spec):
+                paths, probs = predict_modes(model, observed, dt, horizon, cfg.noise)
                 return paths[:, 0] if spec.modes == 1 else (paths, probs)
 
-            methods[name] = predict
+            methods[name] = PerScene(train_scene, answer, cost=1 + spec.modes / 2)  # training time grows with the modes
         elif name in CV_S_COLUMNS:
             k = CV_S_COLUMNS[name]
-            spreads: dict[str, float] = {}
 
-            def predict(observed, dt, scene, k=k, spreads=spreads):
-                if scene not in spreads:
-                    w = eth_ucy.scene_windows(data_dir, scene, "train", protocol)
-                    spreads[scene] = tune_spread(w.observed, w.future, w.mask, eth_ucy.STEP_S, k)
-                paths = cv_sampled(observed, dt, k, spreads[scene], horizon)
-                return paths, np.full((len(observed), k), 1.0 / k)
+            def spread(scene, k=k):
+                w = eth_ucy.scene_windows(data_dir, scene, "train", protocol)
+                return tune_spread(w.observed, w.future, w.mask, eth_ucy.STEP_S, k)
 
-            methods[name] = predict
+            def answer(spread, observed, dt, k=k):
+                return cv_sampled(observed, dt, k, spread, horizon), np.full((len(observed), k), 1.0 / k)
+
+            methods[name] = PerScene(spread, answer, cost=0.1)
     return methods
 
 

@@ -182,7 +182,7 @@ def _table_section(out: Path, models: dict, quick: bool, data_dir, summary: dict
         methods = table_methods(folder, columns, cfg, cache=out / "models", log=say)
         modes = mode_methods(folder, protocol, mode_cfg, cache=out / "models", log=say)
         answers = {}
-        result = evaluate_eth_ucy(folder, methods | modes, protocol=protocol, answers=answers)
+        result = evaluate_eth_ucy(folder, methods | modes, protocol=protocol, answers=answers, log=say)
         write_tables(result, out)
         summary["table"][protocol] = result
         figures = mode_figures(answers, protocol, out)

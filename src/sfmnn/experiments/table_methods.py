@@ -18,6 +18,7 @@ from sfmnn.errors import DataFileError, InputError
 from sfmnn.experiments.baselines import constant_acceleration, constant_velocity
 from sfmnn.experiments.benchmark import Method, horizon_times, sample_path
 from sfmnn.experiments.learned_baselines import FFSpec, FitConfig, LSTMSpec, eth_ucy_windows, fit, load_baseline, save_baseline, synthetic_windows
+from sfmnn.experiments.per_scene import PerScene
 from sfmnn.learn.model import Model
 from sfmnn.learn.nets import DT
 from sfmnn.predict.dynamics import rollout
@@ -25,6 +26,7 @@ from sfmnn.predict.predictor import Predictor
 from sfmnn.world.scenes import make_scene
 
 LEARNED = ("synthetic", "loo")  # FF/LSTM trainings: on the synthetic open data, and leave-one-out on ETH/UCY
+LOO_COST = {"FF": 1.0, "LSTM": 10.0}  # relative training times (sfmnn.experiments.per_scene: the longest start first)
 
 
 @dataclass(frozen=True)
@@ -111,7 +113,7 @@ def learned_methods(data_dir, cfg: TableConfig, cache: Path | None = None, log=N
             methods[f"{name} (synthetic)"] = lambda o, dt, scene, m=model: m.predict(o)
     if "loo" in cfg.learned:
         for name, spec in specs.items():
-            def per_scene(observed, dt, scene, spec=spec, name=name):
+            def per_scene(scene, spec=spec, name=name):
                 record = {"fit": asdict(cfg.fit), "data": "eth_ucy leave-one-out", "scene": scene,
                           "protocol": cfg.protocol, "sizes": asdict(spec)}
 
@@ -119,8 +121,8 @@ def learned_methods(data_dir, cfg: TableConfig, cache: Path | None = None, log=N
                     say(f"training {name} leave-one-out for {scene}")
                     return fit(spec, eth_ucy_windows(data_dir, scene, "train", cfg.protocol),
                                eth_ucy_windows(data_dir, scene, "val", cfg.protocol), cfg.fit)
-                return cached_training(where(f"{spec.kind}_loo_{scene}"), record, train).predict(observed)
-            methods[f"{name} (LOO)"] = per_scene
+                return cached_training(where(f"{spec.kind}_loo_{scene}"), record, train)
+            methods[f"{name} (LOO)"] = PerScene(per_scene, lambda model, observed, dt: model.predict(observed), LOO_COST[name])
     return methods
 
 
