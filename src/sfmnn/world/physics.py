@@ -1,4 +1,5 @@
 """Social Force Model forces and the semi-implicit Euler step: pure functions on arrays (jax.numpy).
+The forces between pedestrians are in sfmnn.world.social.
 
     m dv/dt = f_o + sum_w f_w,   dp/dt = v
     f_o = m (v_d e_d - v) / tau
@@ -46,18 +47,26 @@ def wall_force(p, v, walls, wall: WallParams):
     p, v: (..., 2) m and m/s; walls: (W, 2, 2) m. Returns (..., 2) N (zeros when W = 0).
     """
     d, nx, ny = wall_components(p, walls)
-    overlap = wall.r - d
-    normal = jnp.zeros_like(d)
-    if wall.A:
-        normal = normal + wall.A * jnp.exp(jnp.minimum(overlap / wall.B, MAX_EXPONENT))
-    contact = jnp.maximum(overlap, 0.0)
-    if wall.k1:
-        normal = normal + wall.k1 * contact
+    normal, friction = contact_law(wall.r - d, wall.A, wall.B, wall.k1, wall.k2)
     fx, fy = normal * nx, normal * ny
-    if wall.k2:  # t = (-n_y, n_x)
-        slide = wall.k2 * contact * (-v[..., 0:1] * ny + v[..., 1:2] * nx)
+    if wall.k2:  # t = (-n_y, n_x); the wall stands, so the relative tangential velocity is -(v . t)
+        slide = friction * (-v[..., 0:1] * ny + v[..., 1:2] * nx)
         fx, fy = fx + slide * ny, fy - slide * nx
     return jnp.stack([jnp.sum(fx, -1), jnp.sum(fy, -1)], axis=-1)
+
+
+def contact_law(overlap, A: float, B: float, k1: float, k2: float):
+    """Helbing, Farkas and Vicsek (2000)'s contact law, shared by walls and bodies: (the normal force's
+    magnitude A exp(overlap / B) + k1 g(overlap), N, and the friction coefficient k2 g(overlap), kg/s, by
+    which the relative tangential velocity is multiplied), g(x) = max(0, x); overlap m (any shape:
+    radius minus distance). A zero coefficient switches its term off exactly."""
+    normal = jnp.zeros_like(overlap)
+    if A:
+        normal = normal + A * jnp.exp(jnp.minimum(overlap / B, MAX_EXPONENT))
+    contact = jnp.maximum(overlap, 0.0)
+    if k1:
+        normal = normal + k1 * contact
+    return normal, k2 * contact
 
 
 def semi_implicit_step(p, v, a, dt):

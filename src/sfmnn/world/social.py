@@ -1,0 +1,142 @@
+"""Forces between pedestrians (DESIGN 2.10): pure functions on arrays (jax.numpy).
+
+Two laws, each usable alone; a zero coefficient switches its term off exactly.
+
+Anisotropic repulsion (Helbing and Molnar 1995; socialforce's and PySocialForce's pedestrian
+potential), per unit mass: pedestrian a is pushed away from b down the potential
+
+    V(b) = V0 exp(-b / sigma),   2b = sqrt((|r| + |r - s|)^2 - |s|^2),   r = p_a - p_b,  s = v_b dt_s e_b
+
+b is the semi-minor axis of the ellipse with foci at b's position and where b will be after dt_s
+(s: b's speed times dt_s along its direction of motion e_b), so a pedestrian keeps more room in front
+of another than beside or behind it. f_ab = -grad_r V(b), weighted 1 when b is within a's field of
+view (within phi of a's direction e_a) and c behind.
+
+Body contact (Helbing, Farkas and Vicsek 2000), in N:
+
+    f_ab = [A exp((r_ab - d) / B) + k1 g(r_ab - d)] n + k2 g(r_ab - d) ((v_b - v_a) . t) t
+
+d = |p_a - p_b|, n = (p_a - p_b) / d, t = (-n_y, n_x), r_ab the sum of the two radii, g(x) = max(0, x):
+the walls' law (sfmnn.world.physics.contact_law) between two moving bodies. It is symmetric: f_ba = -f_ab.
+
+A pedestrian's neighbours are given as indices (N, M) into the N pedestrians, padded with N (jax-md's
+convention): the neighbour list decides who interacts, these functions only what the interaction is.
+"""
+
+from dataclasses import dataclass
+
+import jax.numpy as jnp
+import numpy as np
+
+from sfmnn.world.physics import contact_law
+
+EPS = 1e-9  # m: below this a length counts as zero
+B_MIN = 1e-4  # m: the ellipse's semi-minor axis is kept above this (b is 0 on the segment between the foci)
+
+
+@dataclass(frozen=True)
+class AnisotropicRepulsion:
+    """Helbing and Molnar (1995)'s repulsion; defaults theirs and socialforce's (whose dt_s is its 0.4 s step)."""
+
+    V0: float = 2.1  # m^2/s^2, strength of the potential (per unit mass)
+    sigma: float = 0.3  # m, its range
+    dt_s: float = 2.0  # s, how far ahead the other's step is taken
+    phi_deg: float = 100.0  # deg, half-angle of the field of view
+    c: float = 0.5  # weight of a pedestrian outside the field of view
+
+    def __post_init__(self):
+        if not (self.V0 >= 0 and self.sigma > 0 and self.dt_s >= 0 and 0 <= self.phi_deg <= 180 and 0 <= self.c <= 1):
+            raise ValueError(f"anisotropic repulsion needs V0 >= 0, sigma > 0, dt_s >= 0, 0 <= phi_deg <= 180 and "
+                             f"0 <= c <= 1, got {self}")
+
+
+@dataclass(frozen=True)
+class BodyContact:
+    """Helbing, Farkas and Vicsek (2000)'s law between bodies; defaults theirs (DESIGN 2.10)."""
+
+    A: float = 2000.0  # N, repulsion strength
+    B: float = 0.08  # m, repulsion range (> 0)
+    k1: float = 1.2e5  # kg/s^2, body compression
+    k2: float = 2.4e5  # kg/(m s), sliding friction
+
+    def __post_init__(self):
+        if not (self.A >= 0 and self.B > 0 and self.k1 >= 0 and self.k2 >= 0):
+            raise ValueError(f"body contact needs A, k1, k2 >= 0 and B > 0, got {self}")
+
+
+def _norm(x, y):
+    return jnp.sqrt(x * x + y * y + EPS * EPS)
+
+
+def _ellipse(r, s):
+    """(b, |r|, |r - s|, r - s components) for r, s (..., 2) m: 2b = sqrt((|r| + |r - s|)^2 - |s|^2)."""
+    qx, qy = r[..., 0] - s[..., 0], r[..., 1] - s[..., 1]
+    nr, nq = _norm(r[..., 0], r[..., 1]), _norm(qx, qy)
+    b = 0.5 * jnp.sqrt(jnp.maximum((nr + nq) ** 2 - jnp.sum(s * s, -1), 4 * B_MIN * B_MIN))
+    return b, nr, nq, qx, qy
+
+
+def ellipse_semi_minor_m(r, s):
+    """b (...) m of the anisotropic potential for r = p_a - p_b and s = v_b dt_s e_b (..., 2) m."""
+    return _ellipse(r, s)[0]
+
+
+def anisotropic_potential_m2_s2(r, s, law: AnisotropicRepulsion):
+    """V(b(r, s)) (...) m^2/s^2, without the field of view (the force is minus its gradient in r)."""
+    return law.V0 * jnp.exp(-ellipse_semi_minor_m(r, s) / law.sigma)
+
+
+def anisotropic_repulsion_m_s2(r, s, e_a, law: AnisotropicRepulsion):
+    """Acceleration (..., 2) m/s^2 of pedestrian a away from b: -grad_r V, in closed form, times the
+    field-of-view weight. r = p_a - p_b and s = v_b dt_s e_b (..., 2) m; e_a (..., 2) a's direction (unit,
+    or 0: sees all around).
+
+    grad_r b = S (r / |r| + (r - s) / |r - s|) / (4 b), S = |r| + |r - s|, from (2b)^2 = S^2 - |s|^2."""
+    if not law.V0:
+        return jnp.zeros_like(r)
+    b, nr, nq, qx, qy = _ellipse(r, s)
+    rx, ry = r[..., 0], r[..., 1]
+    scale = law.V0 * jnp.exp(-b / law.sigma) / law.sigma * (nr + nq) / (4 * b)  # V / sigma * S / (4 b)
+    ahead = -(e_a[..., 0] * rx + e_a[..., 1] * ry)  # e_a . (p_b - p_a)
+    seen = (ahead >= nr * np.cos(np.radians(law.phi_deg))) | (jnp.sum(e_a * e_a, -1) < 0.5)
+    weight = jnp.where(seen, 1.0, law.c)
+    return (weight * scale)[..., None] * jnp.stack([rx / nr + qx / nq, ry / nr + qy / nq], -1)
+
+
+def body_contact_n(r, v_a, v_b, radii_m, law: BodyContact):
+    """Force (..., 2) N on a from b: r = p_a - p_b (..., 2) m, velocities (..., 2) m/s, radii_m (...) the
+    sum of the two radii."""
+    d = _norm(r[..., 0], r[..., 1])
+    nx, ny = r[..., 0] / d, r[..., 1] / d
+    normal, friction = contact_law(radii_m - d, law.A, law.B, law.k1, law.k2)
+    slide = friction * (-(v_b[..., 0] - v_a[..., 0]) * ny + (v_b[..., 1] - v_a[..., 1]) * nx)  # k2 g ((v_b - v_a) . t)
+    return jnp.stack([normal * nx - slide * ny, normal * ny + slide * nx], -1)
+
+
+def all_neighbours(n: int) -> np.ndarray:
+    """Neighbour indices (n, n - 1): everyone else (for small crowds; padding-free)."""
+    idx = np.arange(n)
+    return np.stack([np.delete(idx, i) for i in idx]).reshape(n, max(n - 1, 0)).astype(np.int32)
+
+
+def social_acceleration_m_s2(p, v, e, neighbours, mass_kg, radius_m, anisotropic: AnisotropicRepulsion | None,
+                             body: BodyContact | None):
+    """Every pedestrian's acceleration (N, 2) m/s^2 from its neighbours: the anisotropic repulsion plus
+    body contact over its mass. p, v (N, 2) m, m/s; e (N, 2) directions of motion (unit or 0);
+    neighbours (N, M) int indices, N for an empty slot; mass_kg, radius_m (N,). None switches a law off."""
+    n = p.shape[0]
+    mask = neighbours < n
+    j = jnp.where(mask, neighbours, 0)
+    r = p[:, None] - p[j]  # (N, M, 2)
+    total = jnp.zeros((n, neighbours.shape[1], 2), p.dtype)
+    if anisotropic is not None:
+        s = jnp.sqrt(jnp.sum(v[j] * v[j], -1, keepdims=True)) * anisotropic.dt_s * e[j]  # b's step ahead
+        total = total + anisotropic_repulsion_m_s2(r, s, jnp.broadcast_to(e[:, None], r.shape), anisotropic)
+    if body is not None:
+        f = body_contact_n(r, jnp.broadcast_to(v[:, None], r.shape), v[j], radius_m[:, None] + radius_m[j], body)
+        total = total + f / mass_kg[:, None, None]
+    return jnp.sum(jnp.where(mask[..., None], total, 0.0), axis=1)
+
+
+__all__ = ["AnisotropicRepulsion", "BodyContact", "all_neighbours", "anisotropic_potential_m2_s2", "anisotropic_repulsion_m_s2",
+           "body_contact_n", "ellipse_semi_minor_m", "social_acceleration_m_s2"]

@@ -1,0 +1,129 @@
+"""Forces between pedestrians (sfmnn.world.social) against closed forms, their own potential, and
+Newton's third law; switched-off terms are exactly off."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from sfmnn.world.physics import WallParams, wall_force
+from sfmnn.world.social import (
+    AnisotropicRepulsion,
+    BodyContact,
+    all_neighbours,
+    anisotropic_potential_m2_s2,
+    anisotropic_repulsion_m_s2,
+    body_contact_n,
+    ellipse_semi_minor_m,
+    social_acceleration_m_s2,
+)
+
+HM = AnisotropicRepulsion()
+
+
+def test_a_standing_neighbour_repels_isotropically_in_closed_form():
+    """s = 0: b = |r|, so f = V0 / sigma exp(-|r| / sigma) r / |r| (in view), c times that behind."""
+    for d, heading in ((0.5, 0.0), (1.3, math.pi / 3)):
+        r = jnp.array([d * math.cos(heading), d * math.sin(heading)])  # p_a - p_b
+        want = HM.V0 / HM.sigma * math.exp(-d / HM.sigma) * np.asarray(r) / d
+        toward_b = -np.asarray(r) / d
+        f_seen = anisotropic_repulsion_m_s2(r, jnp.zeros(2), jnp.asarray(toward_b), HM)
+        f_behind = anisotropic_repulsion_m_s2(r, jnp.zeros(2), jnp.asarray(-toward_b), HM)
+        np.testing.assert_allclose(f_seen, want, rtol=1e-5)
+        np.testing.assert_allclose(f_behind, HM.c * want, rtol=1e-5)
+        assert float(ellipse_semi_minor_m(r, jnp.zeros(2))) == pytest.approx(d, rel=1e-6)
+
+
+def test_the_ellipse_is_b_s_foci_now_and_after_its_step():
+    """With r perpendicular to s at the midpoint of the foci, b is the ellipse's semi-minor axis through
+    that point: b^2 = |r - s/2|^2 + ... i.e. 2b = sqrt((2 sqrt(h^2 + (|s|/2)^2))^2 - |s|^2) = 2 h."""
+    s = jnp.array([1.2, 0.0])
+    for h in (0.3, 0.8, 2.0):
+        r = jnp.array([0.6, h])  # above the midpoint of the foci (0, 0) and s
+        assert float(ellipse_semi_minor_m(r, s)) == pytest.approx(h, rel=1e-5)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_force_is_minus_the_gradient_of_the_potential(seed):
+    rng = np.random.default_rng(seed)
+    r = jnp.asarray(rng.uniform(-1.5, 1.5, 2), jnp.float32)
+    s = jnp.asarray(rng.uniform(-0.8, 0.8, 2), jnp.float32)
+    e_a = -r / jnp.linalg.norm(r)  # b straight ahead: weight 1
+    grad = jax.grad(lambda x: anisotropic_potential_m2_s2(x, s, HM))(r)
+    np.testing.assert_allclose(anisotropic_repulsion_m_s2(r, s, e_a, HM), -grad, rtol=2e-4, atol=1e-6)
+
+
+def test_one_walking_at_you_repels_more_than_one_walking_away():
+    """The anisotropy: b at 1.5 m ahead of a, walking toward a or away from it at 0.5 m/s (its step of 1 m
+    in dt_s = 2 s ends short of a: on the segment between the foci b = 0 and the push along it vanishes)."""
+    r = jnp.array([0.0, -1.5])  # a is 1.5 m below b
+    e_a = jnp.array([0.0, 1.0])  # a faces b
+    toward = anisotropic_repulsion_m_s2(r, 0.5 * HM.dt_s * jnp.array([0.0, -1.0]), e_a, HM)
+    away = anisotropic_repulsion_m_s2(r, 0.5 * HM.dt_s * jnp.array([0.0, 1.0]), e_a, HM)
+    standing = anisotropic_repulsion_m_s2(r, jnp.zeros(2), e_a, HM)
+    assert float(toward[1]) < float(standing[1]) < float(away[1]) < 0  # pushed back (-y), hardest by the oncomer
+    assert abs(float(toward[0])) < 1e-7
+
+
+def test_body_contact_in_closed_form_and_newton_s_third_law():
+    law = BodyContact()
+    r = jnp.array([0.45, 0.0])  # p_a - p_b: overlap 0.6 - 0.45 = 0.15 m with radii 0.3 each
+    v_a, v_b = jnp.array([0.2, 1.0]), jnp.array([-0.1, -0.5])
+    f = body_contact_n(r, v_a, v_b, jnp.array(0.6), law)
+    overlap = 0.15
+    normal = law.A * math.exp(overlap / law.B) + law.k1 * overlap  # along n = +x
+    dvt = float((v_b - v_a) @ jnp.array([0.0, 1.0]))  # t = (-n_y, n_x) = (0, 1)
+    np.testing.assert_allclose(f, [normal, law.k2 * overlap * dvt], rtol=1e-5)
+    back = body_contact_n(-r, v_b, v_a, jnp.array(0.6), law)
+    np.testing.assert_allclose(back, -f, rtol=1e-6)
+    apart = body_contact_n(jnp.array([1.6, 0.0]), v_a, v_b, jnp.array(0.6), law)  # no contact: repulsion only
+    np.testing.assert_allclose(apart, [law.A * math.exp(-1.0 / law.B), 0.0], rtol=1e-5, atol=1e-12)
+
+
+def test_bodies_and_walls_obey_the_same_contact_law():
+    """A wall is a body that stands: the wall force at distance d equals the body force of a standing
+    neighbour whose radius closes the same overlap."""
+    wall = WallParams(A=2000.0, B=0.08, r=0.3, k1=1.2e5, k2=2.4e5)
+    body = BodyContact(A=2000.0, B=0.08, k1=1.2e5, k2=2.4e5)
+    p, v = jnp.array([0.0, 0.2]), jnp.array([1.5, -0.4])
+    f_wall = wall_force(p, v, jnp.array([[[-50.0, 0.0], [50.0, 0.0]]]), wall)
+    f_body = body_contact_n(jnp.array([0.0, 0.2]), v, jnp.zeros(2), jnp.array(0.3), body)  # a neighbour at the foot point, radius 0
+    np.testing.assert_allclose(f_body, f_wall, rtol=1e-5)
+
+
+def test_zero_coefficients_are_exactly_off():
+    r, s, e = jnp.array([0.2, 0.1]), jnp.array([0.3, 0.0]), jnp.array([1.0, 0.0])
+    assert not np.asarray(anisotropic_repulsion_m_s2(r, s, e, AnisotropicRepulsion(V0=0.0))).any()
+    off = body_contact_n(r, jnp.ones(2), -jnp.ones(2), jnp.array(0.6), BodyContact(A=0.0, k1=0.0, k2=0.0))
+    assert not np.asarray(off).any()
+    only_friction = body_contact_n(jnp.array([0.5, 0.0]), jnp.zeros(2), jnp.zeros(2), jnp.array(0.6), BodyContact(A=0.0, k1=0.0))
+    assert not np.asarray(only_friction).any()  # no relative motion: nothing to rub
+
+
+def test_the_crowd_sum_over_neighbours_is_the_sum_over_pairs():
+    rng = np.random.default_rng(5)
+    n = 6
+    p = jnp.asarray(rng.uniform(-1.0, 1.0, (n, 2)), jnp.float32)
+    v = jnp.asarray(rng.normal(0, 1, (n, 2)), jnp.float32)
+    e = v / jnp.linalg.norm(v, axis=1, keepdims=True)
+    mass, radius = jnp.asarray(rng.uniform(50, 90, n), jnp.float32), jnp.full(n, 0.3, jnp.float32)
+    body = BodyContact()
+    got = social_acceleration_m_s2(p, v, e, jnp.asarray(all_neighbours(n)), mass, radius, HM, body)
+    want = np.zeros((n, 2))
+    for a in range(n):
+        for b in range(n):
+            if a != b:
+                r = p[a] - p[b]
+                want[a] += np.asarray(anisotropic_repulsion_m_s2(r, jnp.linalg.norm(v[b]) * HM.dt_s * e[b], e[a], HM))
+                want[a] += np.asarray(body_contact_n(r, v[a], v[b], radius[a] + radius[b], body)) / float(mass[a])
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4)
+    # an empty slot (index n) adds nothing; a list that leaves out pedestrian 5 drops exactly its share
+    padded = np.concatenate([all_neighbours(n), np.full((n, 2), n)], axis=1)
+    np.testing.assert_allclose(social_acceleration_m_s2(p, v, e, jnp.asarray(padded), mass, radius, HM, body), got, rtol=1e-6)
+    without = np.where(all_neighbours(n) == 5, n, all_neighbours(n))
+    only5 = social_acceleration_m_s2(p, v, e, jnp.asarray(np.where(all_neighbours(n) == 5, 5, n)), mass, radius, HM, body)
+    np.testing.assert_allclose(social_acceleration_m_s2(p, v, e, jnp.asarray(without), mass, radius, HM, body) + only5, got,
+                               rtol=1e-4, atol=1e-4)
+    assert not np.asarray(social_acceleration_m_s2(p, v, e, jnp.asarray(padded), mass, radius, None, None)).any()
