@@ -56,8 +56,8 @@ def test_the_force_is_minus_the_gradient_of_the_potential(seed):
 
 
 def test_one_walking_at_you_repels_more_than_one_walking_away():
-    """The anisotropy: b at 1.5 m ahead of a, walking toward a or away from it at 0.5 m/s (its step of 1 m
-    in dt_s = 2 s ends short of a: on the segment between the foci b = 0 and the push along it vanishes)."""
+    """The anisotropy: b at 1.5 m ahead of a, walking toward a or away from it at 0.5 m/s (its step ends
+    short of a: on the segment between the foci b = 0 and the push along it would vanish)."""
     r = jnp.array([0.0, -1.5])  # a is 1.5 m below b
     e_a = jnp.array([0.0, 1.0])  # a faces b
     toward = anisotropic_repulsion_m_s2(r, 0.5 * HM.dt_s * jnp.array([0.0, -1.0]), e_a, HM)

@@ -31,6 +31,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
 def _progress(args, total: int, desc: str, unit: str = "run", initial: int = 0):
     """A tqdm bar on stderr when stdout is a terminal and --quiet is not given; returns (update, close)."""
     if args.quiet or not sys.stdout.isatty():
@@ -50,6 +60,11 @@ def cmd_simulate(args) -> None:
     from sfmnn.files import check_writable
     from sfmnn.world.scenes import make_scene
 
+    crowd_only = [flag for flag, value in (("--layout", args.layout), ("--peds", args.peds), ("--seconds", args.seconds)) if value is not None]
+    if args.scene == "crowd":
+        return _simulate_crowd(args)
+    if crowd_only:
+        raise InputError(f"{', '.join(crowd_only)} belong to 'sfmnn simulate crowd', not to the {args.scene} scene")
     scene = make_scene(args.scene)
     cfg = SimConfig(sims=args.sims or PAPER_SIMS[args.scene], seed=args.seed, initial=args.initial)
     check_writable(args.out)
@@ -61,6 +76,29 @@ def cmd_simulate(args) -> None:
     dataset.save(args.out)
     summary = dataset.summary() | {"path": str(args.out)}
     _emit(args, summary, f"wrote {args.out}: {summary['sims']} runs of {args.scene}, {summary['samples']} samples")
+
+
+def _simulate_crowd(args) -> None:
+    import numpy as np
+
+    from sfmnn.data.crowd import CrowdConfig, simulate_crowd
+    from sfmnn.files import check_writable
+    from sfmnn.world.crowds import make_layout
+
+    if args.layout is None:
+        raise InputError("sfmnn simulate crowd needs --layout (corridor, crossing, bottleneck or plaza)")
+    if args.sims is not None or args.initial != "random":
+        raise InputError("--sims and --initial belong to the paper's scenes; a crowd takes --peds and --seconds")
+    cfg = CrowdConfig(peds=args.peds or 100, seconds=args.seconds or 20.0, seed=args.seed)
+    layout = make_layout(args.layout)
+    check_writable(args.out)
+    crowd = simulate_crowd(layout, cfg)
+    crowd.save(args.out)
+    left = int(np.isnan(crowd.positions[-1, :, 0]).sum())
+    summary = {"path": str(args.out), "layout": args.layout, "peds": cfg.peds, "seconds": cfg.seconds, "seed": cfg.seed,
+               "samples": int(crowd.positions.shape[0]), "reached_goal": left}
+    _emit(args, summary, f"wrote {args.out}: {_plural(cfg.peds, 'walker')} in the {args.layout} for {cfg.seconds:g} s, "
+                         f"{left} reached their goal")
 
 
 def cmd_info(args) -> None:
@@ -441,8 +479,13 @@ def build_parser() -> argparse.ArgumentParser:
         return p
 
     p = command("simulate", cmd_simulate, "simulate a synthetic dataset with the Social Force Model")
-    p.add_argument("scene", choices=["open", "cross", "hallway"], help="open (Net1 data), cross (Net2 data) or hallway (novel scene)")
+    p.add_argument("scene", choices=["open", "cross", "hallway", "crowd"],
+                   help="open (Net1 data), cross (Net2 data), hallway (novel scene), or crowd (many walkers at once, --layout)")
     p.add_argument("--sims", type=_positive_int, help="number of runs (default: 800 open, 1200 cross, 300 hallway)")
+    p.add_argument("--layout", choices=["corridor", "crossing", "bottleneck", "plaza"],
+                   help="crowd: corridor (two opposite flows), crossing (flows at 90 deg), bottleneck (a door), plaza (random goals)")
+    p.add_argument("--peds", type=_positive_int, help="crowd: number of walkers (default 100)")
+    p.add_argument("--seconds", type=_positive_float, help="crowd: simulated time, s (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--initial", choices=["random", "walking"], default="random",
                    help="random: speed U[0, 1.5] m/s in a random direction (default); walking: already walking toward the goal at about v_d")

@@ -49,7 +49,7 @@ class Scene:
         return np.array([self.areas[k].centroid for k in self.goals]).reshape(-1, 2)
 
 
-def _segments(*polylines) -> np.ndarray:
+def polyline_segments(*polylines) -> np.ndarray:
     segs = [(a, b) for line in polylines for a, b in zip(line[:-1], line[1:])]
     return np.asarray(segs, dtype=np.float64).reshape(-1, 2, 2)
 
@@ -69,7 +69,7 @@ def cross(width: float = 3.0, arm: float = 10.0, area_depth: float = 2.0) -> Sce
     h = width / 2
     quadrant = [((sx * arm, sy * h), (sx * h, sy * h), (sx * h, sy * arm)) for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
     caps = [((-h, arm), (h, arm)), ((arm, -h), (arm, h)), ((-h, -arm), (h, -arm)), ((-arm, -h), (-arm, h))]
-    walls = _segments(*quadrant, *caps)
+    walls = polyline_segments(*quadrant, *caps)
     areas = (
         Area("north", (-h, arm - area_depth), (h, arm)),
         Area("east", (arm - area_depth, -h), (arm, h)),
@@ -104,7 +104,7 @@ def hallway(
     if not ok:
         raise InputError("hallway: the exits must fit between the start area and the far end, all sizes > 0")
     lt, rt, e, s = left_at, right_at, exit_width, side_length
-    walls = _segments(
+    walls = polyline_segments(
         ((-h - s, lt + e), (-h - s, lt), (-h, lt), (-h, 0.0), (h, 0.0), (h, rt), (h + s, rt), (h + s, rt + e)),
         ((-h - s, lt + e), (-h, lt + e), (-h, length), (h, length), (h, rt + e), (h + s, rt + e)),
     )

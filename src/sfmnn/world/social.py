@@ -36,11 +36,12 @@ B_MIN = 1e-4  # m: the ellipse's semi-minor axis is kept above this (b is 0 on t
 
 @dataclass(frozen=True)
 class AnisotropicRepulsion:
-    """Helbing and Molnar (1995)'s repulsion; defaults theirs and socialforce's (whose dt_s is its 0.4 s step)."""
+    """Helbing and Molnar (1995)'s repulsion as socialforce and PySocialForce use it (their defaults:
+    the other's step taken 0.4 s ahead, where the 1995 paper took about 2 s)."""
 
     V0: float = 2.1  # m^2/s^2, strength of the potential (per unit mass)
     sigma: float = 0.3  # m, its range
-    dt_s: float = 2.0  # s, how far ahead the other's step is taken
+    dt_s: float = 0.4  # s, how far ahead the other's step is taken
     phi_deg: float = 100.0  # deg, half-angle of the field of view
     c: float = 0.5  # weight of a pedestrian outside the field of view
 

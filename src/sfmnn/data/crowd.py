@@ -1,0 +1,194 @@
+"""Crowds: many walkers at once in a layout (sfmnn.world.crowds), each with its own goal, navigating
+with the scenes' visibility graph, pushed by walls and by each other (sfmnn.world.social) within a
+cut-off (sfmnn.world.neighbours). Semi-implicit Euler at dt / inner_steps, recorded every dt.
+
+Everything random is drawn up front from numpy Generator(seed): who walks which flow, start and goal
+points, v_d, tau, mass and radius. Starts are sites of one square lattice (0.75 m apart, so that no two
+bodies overlap) inside the flow's start area, at least half a spacing from its edges, drawn without
+replacement. A walker within goal_radius of its
+goal leaves the scene: NaN from then on, nobody's neighbour. The neighbour list is rebuilt at every
+recorded step and kept for its inner steps (walkers move about 0.15 m meanwhile, well inside the
+cut-off's margin). Same seed, same bytes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from functools import partial
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from sfmnn import files
+from sfmnn.errors import DataFileError, InputError
+from sfmnn.world.crowds import CrowdLayout, make_layout
+from sfmnn.world.navigation import Navigator, desired_direction, plan_goal
+from sfmnn.world.neighbours import cell_neighbours
+from sfmnn.world.physics import WallParams, attraction_force, semi_implicit_step, wall_force
+from sfmnn.world.social import AnisotropicRepulsion, BodyContact, social_acceleration_m_s2
+
+KIND = "crowd"
+VERSION = 1
+SPACING = 0.75  # m between start sites (> the largest body diameter, 0.7 m)
+
+
+@dataclass(frozen=True)
+class CrowdConfig:
+    """How a crowd is drawn and integrated. Ranges are uniform [low, high]."""
+
+    peds: int = 100
+    seconds: float = 20.0
+    seed: int = 0
+    dt: float = 0.1  # s, recording step
+    inner_steps: int = 10  # Euler steps per record (0.01 s: body contact is stiff)
+    v_d: tuple[float, float] = (1.0, 1.6)  # m/s desired speed (Weidmann's free speed 1.34 m/s inside)
+    tau: tuple[float, float] = (0.4, 0.6)  # s
+    mass: tuple[float, float] = (60.0, 90.0)  # kg
+    radius: tuple[float, float] = (0.25, 0.35)  # m, body radius (DESIGN 2.10)
+    goal_radius: float = 0.5  # m: closer than this to its goal, a walker leaves
+    cutoff: float = 2.0  # m: pedestrians farther apart do not interact
+    cell_capacity: int = 24  # walkers per cutoff x cutoff cell (doubled and rerun on overflow)
+    max_neighbours: int = 32  # per walker (doubled and rerun on overflow)
+    anisotropic: AnisotropicRepulsion | None = field(default_factory=AnisotropicRepulsion)  # None: off
+    body: BodyContact | None = field(default_factory=BodyContact)  # None: off
+    wall: WallParams = field(default_factory=lambda: WallParams(A=2000.0, B=0.08, k1=1.2e5, k2=2.4e5))
+
+    def __post_init__(self):
+        if isinstance(self.peds, bool) or not (isinstance(self.peds, int) and self.peds >= 1):
+            raise InputError(f"--peds must be a whole number >= 1, got {self.peds!r}")
+        if not (self.seconds > 0 and self.dt > 0 and self.inner_steps >= 1 and self.goal_radius > 0 and self.cutoff > 0):
+            raise InputError("seconds, dt, goal_radius and cutoff must be > 0 and inner_steps >= 1")
+        for name in ("v_d", "tau", "mass", "radius"):
+            lo, hi = getattr(self, name)
+            if not 0 < lo <= hi:
+                raise InputError(f"range {name} must satisfy 0 < low <= high, got {lo}..{hi}")
+        if self.radius[1] * 2 >= SPACING:
+            raise InputError(f"body radii must stay below {SPACING / 2} m (the start sites' half spacing)")
+
+
+@dataclass(frozen=True)
+class Crowd:
+    """A simulated crowd: positions and velocities (T, N, 2) m, m/s every dt s (NaN once gone), and
+    each walker's flow, goal (N, 2) m, v_d m/s, tau s, mass kg, radius m."""
+
+    layout: CrowdLayout
+    positions: np.ndarray
+    velocities: np.ndarray
+    flow: np.ndarray
+    goal: np.ndarray
+    v_d: np.ndarray
+    tau: np.ndarray
+    mass: np.ndarray
+    radius: np.ndarray
+    dt: float
+    config: dict
+
+    def save(self, path) -> Path:
+        tensors = {k: getattr(self, k) for k in ("positions", "velocities", "flow", "goal", "v_d", "tau", "mass", "radius")}
+        tensors["walls"] = self.layout.walls.astype(np.float64)
+        meta = {"layout": self.layout.name, "size": self.layout.size, "dt": self.dt, "config": self.config}
+        return files.save(path, tensors, KIND, VERSION, meta)
+
+
+def load_crowd(path) -> Crowd:
+    """A crowd file written by Crowd.save (checked: kind, version, shapes)."""
+    t, meta = files.load(path, KIND, VERSION)
+    try:
+        layout = make_layout(meta["layout"], **meta["size"])
+        dt, config = float(meta["dt"]), dict(meta["config"])
+    except (KeyError, TypeError, ValueError, InputError) as exc:
+        raise DataFileError(path, f"crowd metadata is incomplete or wrong ({exc})") from None
+    n = np.shape(t.get("goal", np.zeros((0, 2))))[0]
+    steps = np.shape(t.get("positions", np.zeros((0, n, 2))))[0]
+    shapes = {"positions": (steps, n, 2), "velocities": (steps, n, 2), "flow": (n,), "goal": (n, 2), "v_d": (n,), "tau": (n,),
+              "mass": (n,), "radius": (n,)}
+    arrays = {k: files.require(path, t, k, shape, np.int32 if k == "flow" else np.float32) for k, shape in shapes.items()}
+    return Crowd(layout, dt=dt, config=config, **arrays)
+
+
+def draw_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> dict[str, np.ndarray]:
+    """Every walker's flow, start, goal, v_d, tau, mass and radius from Generator(cfg.seed)."""
+    rng = np.random.default_rng(cfg.seed)
+    n = cfg.peds
+    flow = rng.integers(0, len(layout.flows), n).astype(np.int32)
+    start, goal = np.zeros((n, 2)), np.zeros((n, 2))
+    taken: set = set()  # lattice sites (i, j) already given: flows may share a start area
+    for k, f in enumerate(layout.flows):
+        mine = np.flatnonzero(flow == k)
+        lo, hi = np.asarray(f.start.lo) / SPACING + 0.5, np.asarray(f.start.hi) / SPACING - 0.5
+        grid = np.stack(np.meshgrid(*(np.arange(np.ceil(lo[i] - 1e-9), np.floor(hi[i] + 1e-9) + 1) for i in (0, 1)),
+                                    indexing="ij"), -1).reshape(-1, 2).astype(np.int64)
+        free = grid[[tuple(g) not in taken for g in grid]] if taken else grid
+        if len(mine) > len(free):
+            raise InputError(f"layout {layout.name}: {len(mine)} walkers do not fit the {len(free)} free start places of its "
+                             f"'{f.start.name}' area ({SPACING} m apart); use fewer --peds or a larger layout")
+        chosen = free[rng.choice(len(free), len(mine), replace=False)]
+        taken.update(map(tuple, chosen))
+        start[mine] = chosen * SPACING
+        goal[mine] = np.asarray(f.goal.lo) + rng.uniform(size=(len(mine), 2)) * (np.asarray(f.goal.hi) - np.asarray(f.goal.lo))
+    draw = {name: rng.uniform(*getattr(cfg, name), n) for name in ("v_d", "tau", "mass", "radius")}
+    return {"flow": flow, "start": start, "goal": goal} | draw
+
+
+@partial(jax.jit, static_argnames=("cfg", "records", "cell_capacity", "max_neighbours"))
+def _integrate(nav: Navigator, start, goal, v_d, tau, mass, radius, *, cfg: CrowdConfig, records: int, cell_capacity: int,
+               max_neighbours: int):
+    """(positions, velocities) (records, N, 2), NaN once gone, and whether a neighbour list overflowed."""
+    plan = plan_goal(nav, goal)
+    h = cfg.dt / cfg.inner_steps
+
+    def record(carry, _):
+        p, v, here, overflow = carry
+        q = jnp.where(here[:, None], p, jnp.nan)
+        neighbours, full = cell_neighbours(q, cfg.cutoff, cell_capacity, max_neighbours)
+        e_d = desired_direction(nav, p, plan)
+        speed = jnp.sqrt(jnp.sum(v * v, -1, keepdims=True))
+        e = jnp.where(speed > 1e-6, v / jnp.maximum(speed, 1e-6), e_d)  # direction of motion (the others' ellipses, the field of view)
+
+        def inner(state, _):
+            x, u = state
+            a = (attraction_force(u, e_d, v_d, tau, mass) + wall_force(x, u, nav.walls, cfg.wall)) / mass[:, None]
+            a = a + social_acceleration_m_s2(x, u, e, neighbours, mass, radius, cfg.anisotropic, cfg.body)
+            return semi_implicit_step(x, u, a, h), None
+
+        (p_next, v_next), _ = jax.lax.scan(inner, (p, v), None, length=cfg.inner_steps)
+        gone = ~here | (jnp.linalg.norm(p - goal, axis=-1) < cfg.goal_radius)
+        out = (jnp.where(gone[:, None], jnp.nan, p), jnp.where(gone[:, None], jnp.nan, v))
+        keep = gone[:, None]
+        return (jnp.where(keep, p, p_next), jnp.where(keep, 0.0, v_next), ~gone, overflow | full), out
+
+    v0 = desired_direction(nav, start, plan) * v_d[:, None]  # already walking at the desired velocity
+    init = (start, v0, jnp.ones(start.shape[0], bool), jnp.zeros((), bool))
+    (_, _, _, overflow), (p, v) = jax.lax.scan(record, init, None, length=records)
+    return p, v, overflow
+
+
+def simulate_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> Crowd:
+    """Draw cfg.peds walkers from cfg.seed and simulate cfg.seconds of them in `layout`."""
+    return simulate_walkers(layout, draw_crowd(layout, cfg), cfg)
+
+
+def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: CrowdConfig) -> Crowd:
+    """Simulate given walkers (arrays as draw_crowd returns them: flow, start, goal, v_d, tau, mass,
+    radius; cfg.peds is not used) for cfg.seconds in `layout`."""
+    f32 = {k: jnp.asarray(walkers[k], jnp.float32) for k in ("start", "goal", "v_d", "tau", "mass", "radius")}
+    records = int(round(cfg.seconds / cfg.dt)) + 1
+    capacity, most = cfg.cell_capacity, cfg.max_neighbours
+    while True:  # room enough for the densest moment, or run again with twice as much
+        p, v, overflow = _integrate(layout.navigator(), f32["start"], f32["goal"], f32["v_d"], f32["tau"], f32["mass"],
+                                    f32["radius"], cfg=cfg, records=records, cell_capacity=capacity, max_neighbours=most)
+        if not bool(overflow):
+            break
+        n = len(walkers["flow"])
+        if most >= n and capacity >= n:
+            raise InputError(f"the neighbour lists overflowed with room for all {n} walkers; this is a bug")
+        capacity, most = min(2 * capacity, n), min(2 * most, n)
+    record = asdict(cfg) | {"cell_capacity_used": capacity, "max_neighbours_used": most}
+    return Crowd(layout, np.asarray(p, np.float32), np.asarray(v, np.float32), walkers["flow"],
+                 *(np.asarray(walkers[k], np.float32) for k in ("goal", "v_d", "tau", "mass", "radius")), dt=cfg.dt,
+                 config=record)
+
+
+__all__ = ["Crowd", "CrowdConfig", "draw_crowd", "load_crowd", "simulate_crowd", "simulate_walkers"]
