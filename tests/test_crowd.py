@@ -91,3 +91,20 @@ def test_simulate_crowd_command(tmp_path, capsys):
     assert main(["simulate", "open", "--peds", "4", "--out", str(tmp_path / "x.safetensors")]) == 1
     assert "--peds belong to 'sfmnn simulate crowd'" in capsys.readouterr().err
     assert not (tmp_path / "x.safetensors").exists()
+
+
+def _door_flow(door: float, seed: int) -> float:
+    """Walkers through the bottleneck's door per second between 2 s and 12 s (60 walkers in the room)."""
+    crowd = simulate_crowd(make_layout("bottleneck", door=door), CrowdConfig(peds=60, seconds=12.0, seed=seed))
+    x = np.nan_to_num(crowd.positions[:, :, 0], nan=np.inf)  # gone: through, past the goal
+    through = np.argmax(x > 0.2, axis=0).astype(float) * crowd.dt  # first recorded step past the door
+    through[~(x > 0.2).any(axis=0)] = np.inf
+    return float(np.sum((through >= 2.0) & (through < 12.0)) / 10.0)
+
+
+def test_the_flow_through_a_bottleneck_grows_with_its_width():
+    """Seyfried et al. (2009) measured about 1.9 walkers/s per m of width for doors of 0.8-1.2 m; the model
+    gives less through the narrow doors (docs/simulator.md), but the flow must grow with the width."""
+    flows = [np.mean([_door_flow(door, seed) for seed in (0, 1)]) for door in (0.8, 1.2, 1.6, 2.4)]
+    assert all(b > a for a, b in zip(flows, flows[1:])), flows
+    assert flows[-1] > 3 * flows[0] > 0, flows
