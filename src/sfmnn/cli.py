@@ -303,7 +303,45 @@ def cmd_plot_forces(args) -> None:
     _emit(args, {"path": str(args.out), "run": args.run}, f"wrote {args.out}")
 
 
+def _evaluate_trajnet(args) -> None:
+    from sfmnn.data.trajnet import read_trajnet
+    from sfmnn.experiments.learned_baselines import FitConfig
+    from sfmnn.experiments.table_methods import TableConfig, predictor_modes_method, table_methods
+    from sfmnn.experiments.trajnet import evaluate_trajnet, markdown_table
+    from sfmnn.learn.model import load_model
+    from sfmnn.learn.recipes import build
+    from sfmnn.predict.predictor import Predictor
+
+    if args.data is None:
+        raise InputError("sfmnn evaluate trajnet needs --data FILE_OR_DIR (TrajNet++ .ndjson)")
+    files = read_trajnet(args.data)  # read and check every file before training anything
+    if args.learned not in ("both", "synthetic", "none"):
+        raise InputError("--learned for trajnet: synthetic (the default) or none; the leave-one-out baselines are trained per ETH/UCY scene")
+    say = None if args.quiet or args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    models = {f"SFM-NN {path.stem}": Predictor(load_model(path, expect="net1")) for path in args.model or ()}
+    if not models:
+        if say:
+            say("training SFM-NN paper (recipe net1-paper) and SFM-NN default (recipe net1)")
+        models = {"SFM-NN paper": build("net1-paper"), "SFM-NN default": Predictor(build("net1"))}
+    cfg = TableConfig(learned=() if args.learned == "none" else ("synthetic",), fit=FitConfig(epochs=args.baseline_epochs))
+    methods = table_methods(None, models, cfg, cache=args.cache or (args.out / "models" if args.out else None), log=say)
+    if args.modes:
+        methods |= {f"SFM-NN {name}": predictor_modes_method(Predictor.from_pretrained(name)) for name in ("modes-3", "modes-20")}
+    result = evaluate_trajnet(files, methods)
+    table = markdown_table(result)
+    if args.out:
+        from sfmnn.files import atomic_write
+
+        atomic_write(args.out / "trajnet.md", table.encode())
+        atomic_write(args.out / "trajnet.json", json.dumps(result, indent=1).encode())
+    _emit(args, result, table)
+
+
 def cmd_evaluate(args) -> None:
+    if args.benchmark == "trajnet":
+        return _evaluate_trajnet(args)
+    if args.data is not None:
+        raise InputError("--data is for sfmnn evaluate trajnet; ETH/UCY takes --data-dir")
     from sfmnn.data.download import resolve_data_dir
     from sfmnn.experiments.benchmark import PAPER_TABLE, check_eth_ucy, evaluate_eth_ucy, markdown_table, write_tables
     from sfmnn.experiments.learned_baselines import FitConfig
@@ -532,9 +570,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--run", type=int, default=0, help="run index (default 0)")
     p.add_argument("--out", type=Path, required=True, help="output PNG file")
 
-    p = command("evaluate", cmd_evaluate, "the ETH/UCY benchmark table (paper Table I): CV, CA, FF, LSTM, SFM-NN")
-    p.add_argument("benchmark", choices=["eth-ucy"], help="which benchmark")
+    p = command("evaluate", cmd_evaluate, "the ETH/UCY benchmark table (paper Table I) or TrajNet++ files: CV, CA, FF, LSTM, SFM-NN")
+    p.add_argument("benchmark", choices=["eth-ucy", "trajnet"], help="which benchmark: eth-ucy (the paper's Table I) or trajnet (TrajNet++ files)")
     p.add_argument("--data-dir", help="ETH/UCY folder (layout <scene>/<split>/*.txt; default: $SFMNN_DATA_DIR)")
+    p.add_argument("--data", type=Path, help="trajnet: a TrajNet++ .ndjson file or a folder of them")
     p.add_argument("--protocol", choices=["schoeller", "sgan"], default="schoeller",
                    help="schoeller: windows with >= 2 future steps, scored where present (default, the paper's); sgan: full 12-step futures")
     p.add_argument("--model", type=Path, action="append", help="a net1 model file, one column each (repeatable), "

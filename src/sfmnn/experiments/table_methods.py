@@ -72,6 +72,18 @@ def predictor_method(predictor: Predictor) -> Method:
     return predict
 
 
+def predictor_modes_method(predictor: Predictor) -> Method:
+    """A mode model's Predictor as a multi-mode benchmark method: (its K paths (N, K, 12, 2) m at the
+    benchmark's times, their probabilities (N, K)), most probable first."""
+
+    def predict(observed, dt, scene):
+        times = horizon_times(dt)
+        pred = predictor.predict(observed, dt=dt, horizon=float(times[-1]), step=dt)
+        return pred.mode_paths, pred.mode_probs
+
+    return predict
+
+
 def cached_training(path: Path | None, record: dict, train, load=load_baseline, save=save_baseline):
     """A trained model (a dataclass with a `trained_on` field: an FF/LSTM baseline by default, or
     pass its file's load and save) from `path` if it was trained as `record` says (same config and
