@@ -20,11 +20,12 @@ def test_quick_reproduction_writes_a_complete_report(tmp_path, capsys, monkeypat
     summary = json.loads(capsys.readouterr().out)
     report = (out / "report.md").read_text()
     for section in ("## 1. Synthetic datasets", "## 2. Training", "## 3. What the weights mean", "## 4. Force validation",
-                    "## 5. Multi-goal", "## 6. ETH/UCY benchmark"):
+                    "## 5. Multi-goal", "## 6. ETH/UCY benchmark", "## 7. Beyond the paper: a crowd"):
         assert section in report
     assert "Not run: no ETH/UCY data folder given" in report  # without data, a note says how to get it
     for image in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report):
-        assert (out / image).read_bytes()[:4] == b"\x89PNG"
+        assert (out / image).read_bytes()[:4] == (b"GIF8" if image.endswith(".gif") else b"\x89PNG")
+    assert summary["crowd"]["peds"] == 60
     assert set(summary["models"]) == {"net1-paper", "net1", "net2-paper", "net2"}
     assert all((out / "models" / f"{name}.safetensors").exists() for name in summary["models"])
     assert summary["datasets"]["cross"]["sims"] == 300 and summary["table"] is None

@@ -101,6 +101,35 @@ def _simulate_crowd(args) -> None:
                          f"{left} reached their goal")
 
 
+def cmd_animate(args) -> None:
+    from sfmnn.experiments.animation import animate, crowd_film, dataset_film, prediction_film
+    from sfmnn.files import check_writable, file_kind
+
+    if not args.path.is_file():
+        raise InputError(f"{args.path}: no such file")
+    kind = None if args.path.suffix.lower() == ".json" else file_kind(args.path)
+    if kind == "crowd":
+        from sfmnn.data.crowd import load_crowd
+
+        film = crowd_film(load_crowd(args.path))
+    elif kind == "dataset":
+        from sfmnn.data.synthetic import load_dataset
+
+        film = dataset_film(load_dataset(args.path), args.runs)
+    elif args.path.suffix.lower() == ".json":
+        try:
+            data = json.loads(args.path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            raise InputError(f"{args.path}: not JSON") from None
+        film = prediction_film(data, str(args.path))
+    else:
+        raise InputError(f"{args.path}: not a crowd, a dataset or a prediction (.json) file")
+    check_writable(args.out)
+    animate(film, args.out, fps=args.fps, every=args.every)
+    frames = -(-film.positions.shape[0] // args.every)
+    _emit(args, {"path": str(args.out), "frames": frames}, f"wrote {args.out}: {_plural(frames, 'frame')}")
+
+
 def cmd_info(args) -> None:
     from sfmnn.data.synthetic import load_dataset
 
@@ -528,6 +557,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--initial", choices=["random", "walking"], default="random",
                    help="random: speed U[0, 1.5] m/s in a random direction (default); walking: already walking toward the goal at about v_d")
     p.add_argument("--out", type=Path, required=True, help="output dataset file (.safetensors)")
+
+    p = command("animate", cmd_animate, "animate a crowd, a dataset's runs or a prediction (.json) as a GIF or MP4")
+    p.add_argument("path", type=Path, help="a crowd file (sfmnn simulate crowd), a dataset (sfmnn simulate) or a prediction (sfmnn predict --out X.json)")
+    p.add_argument("--out", type=Path, required=True, help="output .gif (or .mp4 where ffmpeg is installed)")
+    p.add_argument("--fps", type=_positive_float, default=10.0, help="frames per second (default 10: real time at 0.1 s)")
+    p.add_argument("--every", type=_positive_int, default=1, help="one frame per this many recorded steps (default 1)")
+    p.add_argument("--runs", type=_positive_int, default=20, help="a dataset: how many runs (default 20)")
 
     p = command("info", cmd_info, "describe a dataset file")
     p.add_argument("path", type=Path, help="dataset file")

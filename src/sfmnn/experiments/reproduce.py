@@ -2,7 +2,7 @@
 
 Stages: simulate the datasets; train Net1 and Net2 (the paper's recipes and ours); read the weights out
 in physical units; the force-validation and open-loop figures; the multi-goal experiments; Table I when
-the ETH/UCY data is at hand. Every table row names the command that reproduces its numbers alone.
+the ETH/UCY data is at hand; a crowd, animated (beyond the paper). Every table row names the command that reproduces its numbers alone.
 """
 
 import json
@@ -124,10 +124,37 @@ def reproduce(out: Path, quick: bool = False, seed: int = 0, data_dir=None, log=
     lines += _goals_section(out, models["net2"], quick, summary, say)
     lines += ["## 6. ETH/UCY benchmark (paper Table I)", ""]
     lines += _table_section(out, models, quick, data_dir, summary, say)
+    lines += _crowd_section(out, seed, summary, say)
     summary_text = json.dumps(summary, indent=2, sort_keys=True, default=str)
     atomic_write(out / "summary.json", summary_text.encode())
     atomic_write(out / "report.md", ("\n".join(lines) + "\n").encode())
     return summary
+
+
+CROWD = {"layout": "corridor", "peds": 60, "seconds": 12.0}  # the report's crowd: two opposite flows
+
+
+def _crowd_section(out: Path, seed: int, summary: dict, say) -> list[str]:
+    """Beyond the paper: a crowd with forces between pedestrians, simulated and animated."""
+    from sfmnn.data.crowd import CrowdConfig, simulate_crowd
+    from sfmnn.experiments.animation import animate, crowd_film
+    from sfmnn.world.crowds import make_layout
+
+    say(f"simulating a crowd ({CROWD['peds']} walkers in the {CROWD['layout']})")
+    cfg = CrowdConfig(peds=CROWD["peds"], seconds=CROWD["seconds"], seed=seed)
+    crowd = simulate_crowd(make_layout(CROWD["layout"]), cfg)
+    crowd.save(out / "data" / "crowd.safetensors")
+    animate(crowd_film(crowd), out / "crowd.gif", every=2)
+    import numpy as np
+
+    left = int(np.isnan(crowd.positions[-1, :, 0]).sum())
+    summary["crowd"] = CROWD | {"seed": seed, "reached_goal": left}
+    command = (f"sfmnn simulate crowd --layout {CROWD['layout']} --peds {CROWD['peds']} --seconds {CROWD['seconds']:g} "
+               f"--seed {seed} --out data/crowd.safetensors && sfmnn animate data/crowd.safetensors --every 2 --out crowd.gif")
+    return ["## 7. Beyond the paper: a crowd (docs/simulator.md)", "",
+            f"{CROWD['peds']} walkers in a 20 m corridor, half bound east and half west, with the forces between "
+            f"pedestrians (anisotropic repulsion and body contact); {left} reached their goal in {CROWD['seconds']:g} s. "
+            f"`{command}`", "", "![crowd](crowd.gif)", ""]
 
 
 def _goals_section(out: Path, model: Model, quick: bool, summary: dict, say) -> list[str]:
