@@ -108,3 +108,13 @@ def test_the_flow_through_a_bottleneck_grows_with_its_width():
     flows = [np.mean([_door_flow(door, seed) for seed in (0, 1)]) for door in (0.8, 1.2, 1.6, 2.4)]
     assert all(b > a for a, b in zip(flows, flows[1:])), flows
     assert flows[-1] > 3 * flows[0] > 0, flows
+
+
+def test_too_little_room_in_the_neighbour_lists_is_grown_not_cut():
+    """Lists of one slot overflow at once; the chunk is redone with more room, and the crowd moves as
+    one simulated with ample room from the start."""
+    layout = make_layout("plaza", side=6.0)
+    tight = simulate_crowd(layout, CrowdConfig(peds=30, seconds=6.0, seed=3, cell_capacity=1, max_neighbours=1))
+    ample = simulate_crowd(layout, CrowdConfig(peds=30, seconds=6.0, seed=3, cell_capacity=64, max_neighbours=64))
+    assert tight.config["max_neighbours_used"] > 1
+    np.testing.assert_allclose(tight.positions, ample.positions, atol=1e-4)

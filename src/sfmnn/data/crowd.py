@@ -8,7 +8,8 @@ bodies overlap) inside the flow's start area, at least half a spacing from its e
 replacement. A walker within goal_radius of its
 goal leaves the scene: NaN from then on, nobody's neighbour. The neighbour list is rebuilt at every
 recorded step and kept for its inner steps (walkers move about 0.15 m meanwhile, well inside the
-cut-off's margin). Same seed, same bytes.
+cut-off's margin); its room (walkers per cell, neighbours per walker) starts at the config's and
+doubles where a chunk of CHUNK steps needed more, that chunk redone. Same seed, same bytes.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from sfmnn.world.social import AnisotropicRepulsion, BodyContact, social_acceler
 KIND = "crowd"
 VERSION = 1
 SPACING = 0.75  # m between start sites (> the largest body diameter, 0.7 m)
+CHUNK = 50  # recorded steps integrated per compiled call (an overflowing chunk is redone with more room)
 
 
 @dataclass(frozen=True)
@@ -133,9 +135,11 @@ def draw_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> dict[str, np.ndarray]:
 
 
 @partial(jax.jit, static_argnames=("cfg", "records", "cell_capacity", "max_neighbours"))
-def _integrate(nav: Navigator, start, goal, v_d, tau, mass, radius, *, cfg: CrowdConfig, records: int, cell_capacity: int,
+def _integrate(nav: Navigator, state, goal, v_d, tau, mass, radius, *, cfg: CrowdConfig, records: int, cell_capacity: int,
                max_neighbours: int):
-    """(positions, velocities) (records, N, 2), NaN once gone, and whether a neighbour list overflowed."""
+    """From state (p, v (N, 2), here (N,) bool): (the state `records` steps later, positions and
+    velocities (records, N, 2) at the start of each step, NaN once gone, whether a neighbour list
+    overflowed)."""
     plan = plan_goal(nav, goal)
     h = cfg.dt / cfg.inner_steps
 
@@ -159,10 +163,8 @@ def _integrate(nav: Navigator, start, goal, v_d, tau, mass, radius, *, cfg: Crow
         keep = gone[:, None]
         return (jnp.where(keep, p, p_next), jnp.where(keep, 0.0, v_next), ~gone, overflow | full), out
 
-    v0 = desired_direction(nav, start, plan) * v_d[:, None]  # already walking at the desired velocity
-    init = (start, v0, jnp.ones(start.shape[0], bool), jnp.zeros((), bool))
-    (_, _, _, overflow), (p, v) = jax.lax.scan(record, init, None, length=records)
-    return p, v, overflow
+    (p, v, here, overflow), (ps, vs) = jax.lax.scan(record, (*state, jnp.zeros((), bool)), None, length=records)
+    return (p, v, here), ps, vs, overflow
 
 
 def simulate_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> Crowd:
@@ -174,17 +176,24 @@ def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: C
     """Simulate given walkers (arrays as draw_crowd returns them: flow, start, goal, v_d, tau, mass,
     radius; cfg.peds is not used) for cfg.seconds in `layout`."""
     f32 = {k: jnp.asarray(walkers[k], jnp.float32) for k in ("start", "goal", "v_d", "tau", "mass", "radius")}
-    records = int(round(cfg.seconds / cfg.dt)) + 1
+    n, records = len(walkers["flow"]), int(round(cfg.seconds / cfg.dt)) + 1
+    nav = layout.navigator()
+    chunk = min(CHUNK, records)
+    v0 = desired_direction(nav, f32["start"], plan_goal(nav, f32["goal"])) * f32["v_d"][:, None]  # already walking at v_d
+    state, parts = (f32["start"], v0, jnp.ones(n, bool)), []
     capacity, most = cfg.cell_capacity, cfg.max_neighbours
-    while True:  # room enough for the densest moment, or run again with twice as much
-        p, v, overflow = _integrate(layout.navigator(), f32["start"], f32["goal"], f32["v_d"], f32["tau"], f32["mass"],
-                                    f32["radius"], cfg=cfg, records=records, cell_capacity=capacity, max_neighbours=most)
-        if not bool(overflow):
-            break
-        n = len(walkers["flow"])
-        if most >= n and capacity >= n:
-            raise InputError(f"the neighbour lists overflowed with room for all {n} walkers; this is a bug")
-        capacity, most = min(2 * capacity, n), min(2 * most, n)
+    while sum(len(p) for p, _ in parts) < records:
+        # a chunk at a time: one whose neighbour lists overflowed runs again from its start with twice the room
+        after, p, v, overflow = _integrate(nav, state, f32["goal"], f32["v_d"], f32["tau"], f32["mass"], f32["radius"], cfg=cfg,
+                                           records=chunk, cell_capacity=capacity, max_neighbours=most)
+        if bool(overflow):
+            if most >= n and capacity >= n:
+                raise InputError(f"the neighbour lists overflowed with room for all {n} walkers; this is a bug")
+            capacity, most = min(2 * capacity, n), min(2 * most, n)
+            continue
+        state = after
+        parts.append((np.asarray(p), np.asarray(v)))
+    p, v = (np.concatenate(a)[:records] for a in zip(*parts))
     record = asdict(cfg) | {"cell_capacity_used": capacity, "max_neighbours_used": most}
     return Crowd(layout, np.asarray(p, np.float32), np.asarray(v, np.float32), walkers["flow"],
                  *(np.asarray(walkers[k], np.float32) for k in ("goal", "v_d", "tau", "mass", "radius")), dt=cfg.dt,

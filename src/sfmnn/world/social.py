@@ -69,22 +69,33 @@ def _norm(x, y):
     return jnp.sqrt(x * x + y * y + EPS * EPS)
 
 
-def _ellipse(r, s):
-    """(b, |r|, |r - s|, r - s components) for r, s (..., 2) m: 2b = sqrt((|r| + |r - s|)^2 - |s|^2)."""
-    qx, qy = r[..., 0] - s[..., 0], r[..., 1] - s[..., 1]
-    nr, nq = _norm(r[..., 0], r[..., 1]), _norm(qx, qy)
-    b = 0.5 * jnp.sqrt(jnp.maximum((nr + nq) ** 2 - jnp.sum(s * s, -1), 4 * B_MIN * B_MIN))
+def _ellipse(rx, ry, sx, sy):
+    """(b, |r|, |r - s|, r - s) by components: 2b = sqrt((|r| + |r - s|)^2 - |s|^2). Component form,
+    because XLA's CPU backend runs arrays with a trailing axis of 2 several times slower."""
+    qx, qy = rx - sx, ry - sy
+    nr, nq = _norm(rx, ry), _norm(qx, qy)
+    b = 0.5 * jnp.sqrt(jnp.maximum((nr + nq) ** 2 - (sx * sx + sy * sy), 4 * B_MIN * B_MIN))
     return b, nr, nq, qx, qy
 
 
 def ellipse_semi_minor_m(r, s):
     """b (...) m of the anisotropic potential for r = p_a - p_b and s = v_b dt_s e_b (..., 2) m."""
-    return _ellipse(r, s)[0]
+    return _ellipse(r[..., 0], r[..., 1], s[..., 0], s[..., 1])[0]
 
 
 def anisotropic_potential_m2_s2(r, s, law: AnisotropicRepulsion):
     """V(b(r, s)) (...) m^2/s^2, without the field of view (the force is minus its gradient in r)."""
     return law.V0 * jnp.exp(-ellipse_semi_minor_m(r, s) / law.sigma)
+
+
+def _anisotropic(rx, ry, sx, sy, ex, ey, law: AnisotropicRepulsion):
+    """`anisotropic_repulsion_m_s2` by components: (f_x, f_y)."""
+    b, nr, nq, qx, qy = _ellipse(rx, ry, sx, sy)
+    scale = law.V0 * jnp.exp(-b / law.sigma) / law.sigma * (nr + nq) / (4 * b)  # V / sigma * S / (4 b)
+    ahead = -(ex * rx + ey * ry)  # e_a . (p_b - p_a)
+    seen = (ahead >= nr * np.cos(np.radians(law.phi_deg))) | (ex * ex + ey * ey < 0.5)
+    scale = jnp.where(seen, scale, law.c * scale)
+    return scale * (rx / nr + qx / nq), scale * (ry / nr + qy / nq)
 
 
 def anisotropic_repulsion_m_s2(r, s, e_a, law: AnisotropicRepulsion):
@@ -95,23 +106,23 @@ def anisotropic_repulsion_m_s2(r, s, e_a, law: AnisotropicRepulsion):
     grad_r b = S (r / |r| + (r - s) / |r - s|) / (4 b), S = |r| + |r - s|, from (2b)^2 = S^2 - |s|^2."""
     if not law.V0:
         return jnp.zeros_like(r)
-    b, nr, nq, qx, qy = _ellipse(r, s)
-    rx, ry = r[..., 0], r[..., 1]
-    scale = law.V0 * jnp.exp(-b / law.sigma) / law.sigma * (nr + nq) / (4 * b)  # V / sigma * S / (4 b)
-    ahead = -(e_a[..., 0] * rx + e_a[..., 1] * ry)  # e_a . (p_b - p_a)
-    seen = (ahead >= nr * np.cos(np.radians(law.phi_deg))) | (jnp.sum(e_a * e_a, -1) < 0.5)
-    weight = jnp.where(seen, 1.0, law.c)
-    return (weight * scale)[..., None] * jnp.stack([rx / nr + qx / nq, ry / nr + qy / nq], -1)
+    return jnp.stack(_anisotropic(r[..., 0], r[..., 1], s[..., 0], s[..., 1], e_a[..., 0], e_a[..., 1], law), -1)
+
+
+def _body(rx, ry, dvx, dvy, radii_m, law: BodyContact):
+    """`body_contact_n` by components, dv = v_b - v_a: (f_x, f_y)."""
+    d = _norm(rx, ry)
+    nx, ny = rx / d, ry / d
+    normal, friction = contact_law(radii_m - d, law.A, law.B, law.k1, law.k2)
+    slide = friction * (-dvx * ny + dvy * nx)  # k2 g ((v_b - v_a) . t)
+    return normal * nx - slide * ny, normal * ny + slide * nx
 
 
 def body_contact_n(r, v_a, v_b, radii_m, law: BodyContact):
     """Force (..., 2) N on a from b: r = p_a - p_b (..., 2) m, velocities (..., 2) m/s, radii_m (...) the
     sum of the two radii."""
-    d = _norm(r[..., 0], r[..., 1])
-    nx, ny = r[..., 0] / d, r[..., 1] / d
-    normal, friction = contact_law(radii_m - d, law.A, law.B, law.k1, law.k2)
-    slide = friction * (-(v_b[..., 0] - v_a[..., 0]) * ny + (v_b[..., 1] - v_a[..., 1]) * nx)  # k2 g ((v_b - v_a) . t)
-    return jnp.stack([normal * nx - slide * ny, normal * ny + slide * nx], -1)
+    dv = v_b - v_a
+    return jnp.stack(_body(r[..., 0], r[..., 1], dv[..., 0], dv[..., 1], radii_m, law), -1)
 
 
 def all_neighbours(n: int) -> np.ndarray:
@@ -128,15 +139,17 @@ def social_acceleration_m_s2(p, v, e, neighbours, mass_kg, radius_m, anisotropic
     n = p.shape[0]
     mask = neighbours < n
     j = jnp.where(mask, neighbours, 0)
-    r = p[:, None] - p[j]  # (N, M, 2)
-    total = jnp.zeros((n, neighbours.shape[1], 2), p.dtype)
-    if anisotropic is not None:
-        s = jnp.sqrt(jnp.sum(v[j] * v[j], -1, keepdims=True)) * anisotropic.dt_s * e[j]  # b's step ahead
-        total = total + anisotropic_repulsion_m_s2(r, s, jnp.broadcast_to(e[:, None], r.shape), anisotropic)
+    (px, py), (vx, vy), (ex, ey) = ((a[:, 0], a[:, 1]) for a in (p, v, e))
+    rx, ry = px[:, None] - px[j], py[:, None] - py[j]  # (N, M) each
+    fx = fy = jnp.zeros(neighbours.shape, p.dtype)
+    if anisotropic is not None and anisotropic.V0:
+        step = jnp.sqrt(vx * vx + vy * vy) * anisotropic.dt_s  # each one's step ahead, m
+        ax, ay = _anisotropic(rx, ry, (step * ex)[j], (step * ey)[j], ex[:, None], ey[:, None], anisotropic)
+        fx, fy = fx + ax, fy + ay
     if body is not None:
-        f = body_contact_n(r, jnp.broadcast_to(v[:, None], r.shape), v[j], radius_m[:, None] + radius_m[j], body)
-        total = total + f / mass_kg[:, None, None]
-    return jnp.sum(jnp.where(mask[..., None], total, 0.0), axis=1)
+        bx, by = _body(rx, ry, vx[j] - vx[:, None], vy[j] - vy[:, None], radius_m[:, None] + radius_m[j], body)
+        fx, fy = fx + bx / mass_kg[:, None], fy + by / mass_kg[:, None]
+    return jnp.stack([jnp.sum(jnp.where(mask, fx, 0.0), axis=1), jnp.sum(jnp.where(mask, fy, 0.0), axis=1)], -1)
 
 
 __all__ = ["AnisotropicRepulsion", "BodyContact", "all_neighbours", "anisotropic_potential_m2_s2", "anisotropic_repulsion_m_s2",

@@ -1,0 +1,125 @@
+"""Benchmark: crowd simulation with interaction, sfmnn against socialforce (and PySocialForce if
+installed) on the same initial states and steps (issue 15).
+
+Workload: an open plaza at 0.5 walkers/m^2 (side sqrt(N / 0.5) m), N walkers on sfmnn's start lattice
+with random goals across it (sfmnn.data.crowd.draw_crowd, seed 0), already walking at their desired
+speed toward them; 200 steps of 0.1 s; each library's default pedestrian potential: sfmnn the
+anisotropic repulsion (Helbing-Molnar, socialforce's parameters) within its 2 m cut-off (body contact
+off, one Euler step per 0.1 s, nobody leaves at the goal); socialforce 0.2.3 its `PedPedPotential`
+over all pairs (`Simulator(delta_t=0.1, oversampling=1)`). Each case runs in its own process, which
+reports the wall time of the 200 steps (median of --repeats after a warm-up run: compilation, torch's
+first call) and its peak resident memory.
+
+    .venv/bin/pip install torch==2.13.0 && .venv/bin/pip install socialforce==0.2.3   # benchmark only
+    .venv/bin/python bench/crowd.py [--sizes 100,400,1000,10000] [--repeats 3] [--json PATH]
+"""
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+STEPS, DT, DENSITY = 200, 0.1, 0.5
+PEER_LIMIT = 1000  # socialforce holds N x N arrays: 10,000 walkers would need ~100 GB
+
+
+def walkers(n: int) -> dict:
+    from sfmnn.data.crowd import CrowdConfig, draw_crowd
+    from sfmnn.world.crowds import plaza
+
+    return draw_crowd(plaza(float(np.sqrt(n / DENSITY))), CrowdConfig(peds=n, seed=0))
+
+
+def run_sfmnn(n: int, repeats: int) -> list[float]:
+    from sfmnn.data.crowd import CrowdConfig, simulate_walkers
+    from sfmnn.world.crowds import plaza
+
+    w = walkers(n)
+    layout = plaza(float(np.sqrt(n / DENSITY)))
+    cfg = CrowdConfig(peds=n, seconds=STEPS * DT, dt=DT, inner_steps=1, body=None, goal_radius=1e-6)
+    simulate_walkers(layout, w, cfg)  # warm-up: compilation
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        simulate_walkers(layout, w, cfg)
+        times.append(time.perf_counter() - start)
+    return times
+
+
+def run_socialforce(n: int, repeats: int) -> list[float]:
+    import socialforce
+    import torch
+
+    w = walkers(n)
+    e = w["goal"] - w["start"]
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    state = np.concatenate([w["start"], e * w["v_d"][:, None], w["goal"]], axis=1).astype(np.float32)
+    sim = socialforce.Simulator(delta_t=DT, oversampling=1)
+    times = []
+    with torch.no_grad():
+        sim.run(torch.tensor(state), 2)  # warm-up
+        for _ in range(repeats):
+            start = time.perf_counter()
+            sim.run(torch.tensor(state), STEPS)
+            times.append(time.perf_counter() - start)
+    return times
+
+
+RUNNERS = {"sfmnn": run_sfmnn, "socialforce 0.2.3": run_socialforce}
+
+
+def one(library: str, n: int, repeats: int) -> None:
+    """Run one case and print a JSON line (the child process)."""
+    try:
+        times = RUNNERS[library](n, repeats)
+    except ImportError as exc:
+        print(json.dumps({"library": library, "walkers": n, "skipped": f"not installed ({exc.name})"}))
+        return
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"library": library, "walkers": n, "seconds": statistics.median(times), "all": times, "peak_mb": peak_mb}))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="100,400,1000,10000")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--json", type=Path)
+    ap.add_argument("--one", nargs=2, metavar=("LIBRARY", "N"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.one:
+        return one(args.one[0], int(args.one[1]), args.repeats)
+    cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                if line.startswith("model name")), platform.processor())
+    rows = []
+    for n in (int(s) for s in args.sizes.split(",")):
+        for library in RUNNERS:
+            if library != "sfmnn" and n > PEER_LIMIT:
+                continue
+            out = subprocess.run([sys.executable, __file__, "--one", library, str(n), "--repeats", str(args.repeats)],
+                                 capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1]
+            rows.append(json.loads(out))
+            print(out, flush=True)
+    print(f"\nmachine: {os.cpu_count()} CPUs, {cpu}; {STEPS} steps of {DT} s, {DENSITY} walkers/m^2\n")
+    print("| walkers | library | seconds (200 steps) | ped-steps per second | vs socialforce | peak memory (MB) |")
+    print("|---|---|---|---|---|---|")
+    peer = {r["walkers"]: r["seconds"] for r in rows if r["library"].startswith("socialforce") and "seconds" in r}
+    for r in rows:
+        if "seconds" not in r:
+            print(f"| {r['walkers']} | {r['library']} | {r['skipped']} | | | |")
+            continue
+        ratio = f"{peer[r['walkers']] / r['seconds']:.1f}x" if r["walkers"] in peer and r["library"] == "sfmnn" else ""
+        print(f"| {r['walkers']} | {r['library']} | {r['seconds']:.3f} | {r['walkers'] * STEPS / r['seconds']:,.0f} | {ratio} | {r['peak_mb']:.0f} |")
+    if args.json:
+        args.json.write_text(json.dumps({"cpu": cpu, "nproc": os.cpu_count(), "rows": rows}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
