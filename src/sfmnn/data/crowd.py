@@ -8,8 +8,8 @@ bodies overlap) inside the flow's start area, at least half a spacing from its e
 replacement. A walker within goal_radius of its
 goal leaves the scene: NaN from then on, nobody's neighbour. The neighbour list is rebuilt at every
 recorded step and kept for its inner steps (walkers move about 0.15 m meanwhile, well inside the
-cut-off's margin); its room (walkers per cell, neighbours per walker) starts at the config's and
-doubles where a chunk of CHUNK steps needed more, that chunk redone. Same seed, same bytes.
+cut-off's margin); its room (walkers per cell, neighbours per walker) starts at the config's, and
+the one that a chunk of CHUNK steps found too small doubles, that chunk redone. Same seed, same bytes.
 """
 
 from __future__ import annotations
@@ -138,8 +138,8 @@ def draw_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> dict[str, np.ndarray]:
 def _integrate(nav: Navigator, state, goal, v_d, tau, mass, radius, *, cfg: CrowdConfig, records: int, cell_capacity: int,
                max_neighbours: int):
     """From state (p, v (N, 2), here (N,) bool): (the state `records` steps later, positions and
-    velocities (records, N, 2) at the start of each step, NaN once gone, whether a neighbour list
-    overflowed)."""
+    velocities (records, N, 2) at the start of each step, NaN once gone, whether a cell or a
+    neighbour list overflowed (2,))."""
     plan = plan_goal(nav, goal)
     h = cfg.dt / cfg.inner_steps
 
@@ -163,7 +163,7 @@ def _integrate(nav: Navigator, state, goal, v_d, tau, mass, radius, *, cfg: Crow
         keep = gone[:, None]
         return (jnp.where(keep, p, p_next), jnp.where(keep, 0.0, v_next), ~gone, overflow | full), out
 
-    (p, v, here, overflow), (ps, vs) = jax.lax.scan(record, (*state, jnp.zeros((), bool)), None, length=records)
+    (p, v, here, overflow), (ps, vs) = jax.lax.scan(record, (*state, jnp.zeros(2, bool)), None, length=records)
     return (p, v, here), ps, vs, overflow
 
 
@@ -186,10 +186,11 @@ def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: C
         # a chunk at a time: one whose neighbour lists overflowed runs again from its start with twice the room
         after, p, v, overflow = _integrate(nav, state, f32["goal"], f32["v_d"], f32["tau"], f32["mass"], f32["radius"], cfg=cfg,
                                            records=chunk, cell_capacity=capacity, max_neighbours=most)
-        if bool(overflow):
-            if most >= n and capacity >= n:
+        cells_full, lists_full = (bool(x) for x in np.asarray(overflow))
+        if cells_full or lists_full:
+            if (cells_full and capacity >= n) or (lists_full and most >= n):
                 raise InputError(f"the neighbour lists overflowed with room for all {n} walkers; this is a bug")
-            capacity, most = min(2 * capacity, n), min(2 * most, n)
+            capacity, most = (min(2 * capacity, n) if cells_full else capacity), (min(2 * most, n) if lists_full else most)
             continue
         state = after
         parts.append((np.asarray(p), np.asarray(v)))

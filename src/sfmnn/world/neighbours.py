@@ -20,10 +20,10 @@ _OFFSETS = np.array([(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)], np.int
 
 def cell_neighbours(p, cutoff_m: float, cell_capacity: int, max_neighbours: int):
     """(neighbours (N, max_neighbours) int32, overflow) for positions p (N, 2) m: every j != i with
-    |p_i - p_j| < cutoff_m, in increasing order, then N in the empty slots. overflow: a bool, True
-    if some cell held more than cell_capacity pedestrians or someone had more than max_neighbours
-    (neighbours may then be missing: rebuild with more room). NaN positions (absent walkers) are
-    nobody's neighbours and have none."""
+    |p_i - p_j| < cutoff_m, in increasing order, then N in the empty slots. overflow (2,) bool: some
+    cell held more than cell_capacity pedestrians, someone had more than max_neighbours (neighbours
+    may then be missing: rebuild with more of that room). NaN positions (absent walkers) are nobody's
+    neighbours and have none."""
     n = p.shape[0]
     present = jnp.all(jnp.isfinite(p), axis=1)
     q = jnp.where(present[:, None], p, 0.0)
@@ -43,7 +43,7 @@ def cell_neighbours(p, cutoff_m: float, cell_capacity: int, max_neighbours: int)
     keep = (j < n) & (j != jnp.arange(n)[:, None]) & (d2 < cutoff_m * cutoff_m) & present[:, None]
     # the few within the cut-off first: the forces then run over max_neighbours slots, not 9 cells' worth
     compact = jnp.sort(jnp.where(keep, j, n), axis=1)[:, :max_neighbours]
-    overflow = jnp.any(present[:, None] & (count > cell_capacity)) | jnp.any(keep.sum(axis=1) > max_neighbours)
+    overflow = jnp.stack([jnp.any(present[:, None] & (count > cell_capacity)), jnp.any(keep.sum(axis=1) > max_neighbours)])
     return compact.astype(jnp.int32), overflow
 
 
