@@ -67,18 +67,22 @@ def test_each_model_is_trained_once_and_the_costliest_first():
     assert methods["cheap"](None, 0.4, "b") == "cheap:b" and len(calls) == 6  # answered from the kept model
 
 
-def test_a_failed_training_raises_its_error_and_stops_the_ones_not_started():
+@pytest.mark.parametrize("failing", [0, 2])  # the first job, or one started after a longer one
+def test_a_failed_training_raises_its_error_and_stops_the_ones_not_started(failing):
     ran = []
 
     def train(scene):
-        if scene == "0":
-            raise InputError("scene 0, split train: no benchmark windows")
-        time.sleep(0.2)
+        if scene == str(failing):
+            raise InputError(f"scene {scene}, split train: no benchmark windows")
+        time.sleep(1.0 if scene == "0" else 0.2)
         ran.append(scene)
         return scene
 
-    methods = {"m": PerScene(train, lambda m, o, dt: m)}
+    methods = {"m": PerScene(train, lambda m, o, dt: m), "m again": None}
+    methods["m again"] = methods["m"]  # the same method under two names is trained once
     scenes = tuple(str(i) for i in range(12))
-    with pytest.raises(InputError, match="scene 0, split train"):
+    start = time.perf_counter()
+    with pytest.raises(InputError, match=f"scene {failing}, split train"):
         train_per_scene(methods, scenes, workers=2)
-    assert len(ran) < len(scenes) - 1  # the ones still waiting were cancelled
+    assert time.perf_counter() - start < 1.0 + 0.6  # said as soon as it failed, not after the others
+    assert len(ran) <= 3  # the ones still waiting were cancelled (a worker may take one more as the error arrives)

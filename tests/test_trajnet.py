@@ -35,8 +35,11 @@ def _random_file(path, seed: int, scenes: int = 6):
         if len(frames) < 3:
             continue
         rows.append({"id": i, "p": p, "s": frames[0], "e": frames[min(len(frames) - 1, 20)], "fps": 2.5})
-    rng.shuffle(tracks)
-    return write_ndjson(path, rows, tracks)
+    path = write_ndjson(path, rows, tracks)
+    lines = path.read_text().splitlines()
+    rng.shuffle(lines)  # rows in any order, scenes among the tracks
+    path.write_text("\n".join(lines) + "\n")
+    return path
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -105,14 +108,16 @@ def test_ade_fde_and_top_k_are_trajnetplusplustools(tmp_path):
 
 def test_col_i_and_col_ii_count_scenes_with_a_collision(tmp_path):
     """Scene 0: a neighbour walks 0.15 m beside the primary (both columns); scene 1: 3 m away (neither);
-    CV predicts the straight walks exactly."""
+    scene 2: a neighbour walks beside the primary while observed, then stops (only Col-I: its CV
+    prediction runs on beside the primary, its true path stays behind). CV predicts straight walks exactly."""
     tracks = []
     for f in range(21):
-        tracks += [(f, 1, 0.4 * f, 0.0), (f, 2, 0.4 * f, 0.15), (100 + f, 3, 0.4 * f, 0.0), (100 + f, 4, 0.4 * f, 3.0)]
-    scenes = [{"id": 0, "p": 1, "s": 0, "e": 20, "fps": 2.5}, {"id": 1, "p": 3, "s": 100, "e": 120, "fps": 2.5}]
+        tracks += [(f, 1, 0.4 * f, 0.0), (f, 2, 0.4 * f, 0.15), (100 + f, 3, 0.4 * f, 0.0), (100 + f, 4, 0.4 * f, 3.0),
+                   (200 + f, 5, 0.4 * f, 0.0), (200 + f, 6, 0.4 * min(f, 8), 0.15)]
+    scenes = [{"id": k, "p": p, "s": 100 * k, "e": 100 * k + 20, "fps": 2.5} for k, p in enumerate((1, 3, 5))]
     path = write_ndjson(tmp_path / "c.ndjson", scenes, tracks)
     result = evaluate_trajnet(read_trajnet(path), {"CV": lambda o, dt, scene: constant_velocity(o, dt)})["overall"]["CV"]
-    assert result["col_i"] == 50.0 and result["col_ii"] == 50.0 and result["n"] == 2
+    assert result["col_i"] == pytest.approx(200 / 3) and result["col_ii"] == pytest.approx(100 / 3) and result["n"] == 3
     assert result["ade"] == pytest.approx(0.0, abs=1e-9)
 
 
@@ -133,6 +138,12 @@ def test_bad_files_name_the_file_and_line(tmp_path):
     bad = tmp_path / "bad.ndjson"
     bad.write_text('{"scene": {"id": 0, "p": 1, "s": 0, "e": 20}}\n{"track": {"f": 3, "p": 1, "x": "a", "y": 0}}\n')
     with pytest.raises(InputError, match=r"bad.ndjson, line 2: x must be a finite number"):
+        read_ndjson(bad)
+    bad.write_text('{"scene": {"id": 0, "p": 1, "s": 0, "e": 20, "fps": -2.5}}\n')
+    with pytest.raises(InputError, match=r"line 1: fps must be > 0"):
+        read_ndjson(bad)
+    bad.write_text('{"track": {"f": 3, "p": 1, "x": 0.0, "y": 0}}\n')
+    with pytest.raises(InputError, match=r"no scene rows"):
         read_ndjson(bad)
     bad.write_text("not json\n")
     with pytest.raises(InputError, match=r"line 1: not JSON"):

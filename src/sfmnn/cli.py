@@ -336,14 +336,18 @@ def _evaluate_trajnet(args) -> None:
     from sfmnn.data.trajnet import read_trajnet
     from sfmnn.experiments.learned_baselines import FitConfig
     from sfmnn.experiments.table_methods import TableConfig, predictor_modes_method, table_methods
-    from sfmnn.experiments.trajnet import evaluate_trajnet, markdown_table
+    from sfmnn.experiments.trajnet import check_scenes, evaluate_trajnet, markdown_table
+    from sfmnn.files import check_writable
     from sfmnn.learn.model import load_model
     from sfmnn.learn.recipes import build
     from sfmnn.predict.predictor import Predictor
 
     if args.data is None:
         raise InputError("sfmnn evaluate trajnet needs --data FILE_OR_DIR (TrajNet++ .ndjson)")
-    files = read_trajnet(args.data)  # read and check every file before training anything
+    files = read_trajnet(args.data)  # read and check every file and scene before training anything
+    check_scenes(files)
+    if args.out:
+        check_writable(args.out / "trajnet.json")
     if args.learned not in ("both", "synthetic", "none"):
         raise InputError("--learned for trajnet: synthetic (the default) or none; the leave-one-out baselines are trained per ETH/UCY scene")
     say = None if args.quiet or args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
@@ -561,7 +565,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("animate", cmd_animate, "animate a crowd, a dataset's runs or a prediction (.json) as a GIF or MP4")
     p.add_argument("path", type=Path, help="a crowd file (sfmnn simulate crowd), a dataset (sfmnn simulate) or a prediction (sfmnn predict --out X.json)")
     p.add_argument("--out", type=Path, required=True, help="output .gif (or .mp4 where ffmpeg is installed)")
-    p.add_argument("--fps", type=_positive_float, default=10.0, help="frames per second (default 10: real time at 0.1 s)")
+    p.add_argument("--fps", type=_positive_float, default=10.0,
+                   help="frames per second (default 10: real time for 0.1 s steps shown one by one; with --every N, N times faster)")
     p.add_argument("--every", type=_positive_int, default=1, help="one frame per this many recorded steps (default 1)")
     p.add_argument("--runs", type=_positive_int, default=20, help="a dataset: how many runs (default 20)")
 

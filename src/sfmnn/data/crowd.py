@@ -5,11 +5,12 @@ cut-off (sfmnn.world.neighbours). Semi-implicit Euler at dt / inner_steps, recor
 Everything random is drawn up front from numpy Generator(seed): who walks which flow, start and goal
 points, v_d, tau, mass and radius. Starts are sites of one square lattice (0.75 m apart, so that no two
 bodies overlap) inside the flow's start area, at least half a spacing from its edges, drawn without
-replacement. A walker within goal_radius of its
-goal leaves the scene: NaN from then on, nobody's neighbour. The neighbour list is rebuilt at every
-recorded step and kept for its inner steps (walkers move about 0.15 m meanwhile, well inside the
-cut-off's margin); its room (walkers per cell, neighbours per walker) starts at the config's, and
-the one that a chunk of CHUNK steps found too small doubles, that chunk redone. Same seed, same bytes.
+replacement. A walker within goal_radius of its goal leaves the scene: NaN from then on, nobody's
+neighbour. The neighbour list is rebuilt at every recorded step and kept for its inner steps
+(walkers move about 0.15 m meanwhile; a pair that comes within the cut-off during them joins at the
+next step, its force there below 0.01 m/s^2). Its room (walkers per cell, neighbours per walker)
+starts at the config's; the one that a chunk of CHUNK steps found too small doubles, that chunk
+redone. Same seed, same bytes.
 """
 
 from __future__ import annotations
@@ -55,11 +56,13 @@ class CrowdConfig:
     max_neighbours: int = 32  # per walker (doubled and rerun on overflow)
     anisotropic: AnisotropicRepulsion | None = field(default_factory=AnisotropicRepulsion)  # None: off
     body: BodyContact | None = field(default_factory=BodyContact)  # None: off
-    wall: WallParams = field(default_factory=lambda: WallParams(A=2000.0, B=0.08, k1=1.2e5, k2=2.4e5))
+    wall: WallParams = field(default_factory=lambda: WallParams(A=2000.0, B=0.08, k1=1.2e5, k2=2.4e5))  # r: each walker's own
 
     def __post_init__(self):
         if isinstance(self.peds, bool) or not (isinstance(self.peds, int) and self.peds >= 1):
             raise InputError(f"--peds must be a whole number >= 1, got {self.peds!r}")
+        if isinstance(self.seed, bool) or not (isinstance(self.seed, int) and self.seed >= 0):
+            raise InputError(f"--seed must be a whole number >= 0, got {self.seed!r}")
         if not (self.seconds > 0 and self.dt > 0 and self.inner_steps >= 1 and self.goal_radius > 0 and self.cutoff > 0):
             raise InputError("seconds, dt, goal_radius and cutoff must be > 0 and inner_steps >= 1")
         for name in ("v_d", "tau", "mass", "radius"):
@@ -153,7 +156,7 @@ def _integrate(nav: Navigator, state, goal, v_d, tau, mass, radius, *, cfg: Crow
 
         def inner(state, _):
             x, u = state
-            a = (attraction_force(u, e_d, v_d, tau, mass) + wall_force(x, u, nav.walls, cfg.wall)) / mass[:, None]
+            a = (attraction_force(u, e_d, v_d, tau, mass) + wall_force(x, u, nav.walls, cfg.wall, radius)) / mass[:, None]
             a = a + social_acceleration_m_s2(x, u, e, neighbours, mass, radius, cfg.anisotropic, cfg.body)
             return semi_implicit_step(x, u, a, h), None
 
@@ -178,7 +181,7 @@ def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: C
     f32 = {k: jnp.asarray(walkers[k], jnp.float32) for k in ("start", "goal", "v_d", "tau", "mass", "radius")}
     n, records = len(walkers["flow"]), int(round(cfg.seconds / cfg.dt)) + 1
     nav = layout.navigator()
-    chunk = min(CHUNK, records)
+    chunk = -(-records // -(-records // CHUNK))  # equal chunks of at most CHUNK: little past the end
     v0 = desired_direction(nav, f32["start"], plan_goal(nav, f32["goal"])) * f32["v_d"][:, None]  # already walking at v_d
     state, parts = (f32["start"], v0, jnp.ones(n, bool)), []
     capacity, most = cfg.cell_capacity, cfg.max_neighbours
@@ -189,13 +192,13 @@ def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: C
         cells_full, lists_full = (bool(x) for x in np.asarray(overflow))
         if cells_full or lists_full:
             if (cells_full and capacity >= n) or (lists_full and most >= n):
-                raise InputError(f"the neighbour lists overflowed with room for all {n} walkers; this is a bug")
+                raise RuntimeError(f"the neighbour lists overflowed with room for all {n} walkers")  # cannot happen
             capacity, most = (min(2 * capacity, n) if cells_full else capacity), (min(2 * most, n) if lists_full else most)
             continue
         state = after
         parts.append((np.asarray(p), np.asarray(v)))
     p, v = (np.concatenate(a)[:records] for a in zip(*parts))
-    record = asdict(cfg) | {"cell_capacity_used": capacity, "max_neighbours_used": most}
+    record = asdict(cfg) | {"peds": n, "cell_capacity_used": capacity, "max_neighbours_used": most}
     return Crowd(layout, np.asarray(p, np.float32), np.asarray(v, np.float32), walkers["flow"],
                  *(np.asarray(walkers[k], np.float32) for k in ("goal", "v_d", "tau", "mass", "radius")), dt=cfg.dt,
                  config=record)

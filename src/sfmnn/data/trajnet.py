@@ -79,13 +79,19 @@ def read_ndjson(path) -> list[TrajnetScene]:
             if last < first:
                 raise InputError(f"{where}: the scene ends (e = {last}) before it starts (s = {first})")
             fps = s.get("fps")
+            if fps is not None and not _number(fps, "fps", where) > 0:
+                raise InputError(f"{where}: fps must be > 0, got {fps!r}")
             scenes.append((_number(s["id"], "id", where, True), _number(s["p"], "pedestrian p", where, True), first, last,
-                           None if fps is None else _number(fps, "fps", where)))
-    return [_scene(*s, tracks) for s in scenes]
+                           None if fps is None else float(fps)))
+    if not scenes:
+        raise InputError(f"{path}: no scene rows (a TrajNet++ file names its scenes in lines {{\"scene\": ...}})")
+    frames = np.array(sorted(tracks), dtype=np.int64)
+    return [_scene(*s, tracks, frames) for s in scenes]
 
 
-def _scene(scene_id, primary, start, end, fps, tracks) -> TrajnetScene:
-    rows = [(f, p, x, y) for f in range(start, end + 1) for p, x, y in tracks.get(f, ())]
+def _scene(scene_id, primary, start, end, fps, tracks, frames_with_rows: np.ndarray) -> TrajnetScene:
+    lo, hi = np.searchsorted(frames_with_rows, [start, end + 1])  # the frames in [start, end] that have rows
+    rows = [(int(f), p, x, y) for f in frames_with_rows[lo:hi] for p, x, y in tracks[int(f)]]
     frames = sorted({f for f, p, _, _ in rows if p == primary})
     in_frames = set(frames)
     seen = {p for f, p, _, _ in rows if f in in_frames}  # in one of the primary's frames

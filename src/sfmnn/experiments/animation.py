@@ -21,9 +21,9 @@ from sfmnn.experiments.plots import pyplot
 
 @dataclass(frozen=True)
 class Film:
-    """What to animate: positions (T, N, 2) m every dt s (NaN: absent), walls (W, 2, 2) m, goals (N, 2)
-    m or None, body radii (N,) m or None (dots), and for a prediction paths ahead (N, K, H, 2) m with
-    probabilities (N, K) drawn from frame 0 on."""
+    """What to animate: positions (T, N, 2) m every dt s from t0 (NaN: absent), walls (W, 2, 2) m, goals
+    (N, 2) m or None, body radii (N,) m or None (dots), and for a prediction paths ahead (N, K, H, 2) m
+    with probabilities (N, K) drawn from frame 0 on."""
 
     positions: np.ndarray
     dt: float
@@ -33,6 +33,7 @@ class Film:
     ahead: np.ndarray | None = None
     ahead_probs: np.ndarray | None = None
     title: str = ""
+    t0: float = 0.0  # s, the time of the first frame
 
 
 def animate(film: Film, out, fps: float = 10.0, every: int = 1, tail_s: float = 2.0) -> Path:
@@ -64,7 +65,9 @@ def animate(film: Film, out, fps: float = 10.0, every: int = 1, tail_s: float = 
         ax.scatter(film.goals[:, 0], film.goals[:, 1], marker="x", s=12, color="tab:green", alpha=0.4)
     n = p.shape[1]
     colours = pyplot().get_cmap("tab10")(np.arange(n) % 10)
-    size = 8.0 if film.radius is None else (film.radius / max(hi[0] - lo[0], 1e-9) * 6 * 72 * 2) ** 2  # body to scale (points^2)
+    fig.canvas.draw()  # lay the axes out, so that a metre's length on screen is known
+    points_per_m = ax.get_window_extent().width / (hi[0] - lo[0]) * 72 / fig.dpi
+    size = 8.0 if film.radius is None else (2 * film.radius * points_per_m) ** 2  # bodies to scale (marker area, points^2)
     dots = ax.scatter(np.full(n, np.nan), np.full(n, np.nan), s=size, c=colours, zorder=3)
     tails = LineCollection([], linewidths=1.5, zorder=2)
     ax.add_collection(tails)
@@ -92,7 +95,7 @@ def animate(film: Film, out, fps: float = 10.0, every: int = 1, tail_s: float = 
                 cols.append((*colours[i, :3], 0.6 * (j + 1) / len(track)))
         tails.set_segments(segs)
         tails.set_colors(cols)
-        title.set_text(f"{film.title}  t = {t * film.dt:.1f} s".strip())
+        title.set_text(f"{film.title}  t = {film.t0 + t * film.dt:.1f} s".strip())
         return dots, tails, title
 
     anim = FuncAnimation(fig, frame, frames=list(shown), blit=False)
@@ -138,7 +141,8 @@ def prediction_film(data: dict, where: str = "prediction") -> Film:
         raise InputError(f"{where}: not a prediction file of sfmnn predict ({exc.__class__.__name__}: {exc})") from None
     if len(times) < 2:
         raise InputError(f"{where}: a prediction of fewer than 2 times cannot be animated")
-    return Film(pos, float(times[1] - times[0]), np.zeros((0, 2, 2)), ahead=ahead, ahead_probs=probs, title="prediction")
+    return Film(pos, float(times[1] - times[0]), np.zeros((0, 2, 2)), ahead=ahead, ahead_probs=probs, title="prediction",
+                t0=float(times[0]))
 
 
 __all__ = ["Film", "animate", "crowd_film", "dataset_film", "prediction_film"]

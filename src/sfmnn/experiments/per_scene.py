@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,7 +48,8 @@ def train_per_scene(methods: dict, scenes, workers: int | None = None, log=None)
     time (default: one per core), the costliest first. A failed training stops the ones not yet
     started and raises its error; so does Ctrl-C, after the trainings under way have finished and
     been cached."""
-    jobs = sorted(((m, s) for m in methods.values() if isinstance(m, PerScene) for s in scenes if s not in m._models),
+    unique = {id(m): m for m in methods.values() if isinstance(m, PerScene)}.values()  # one method under two names: once
+    jobs = sorted(((m, s) for m in unique for s in dict.fromkeys(scenes) if s not in m._models),
                   key=lambda job: -job[0].cost)  # stable: equal costs keep the table's order
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
     if workers == 1 or len(jobs) < 2:
@@ -58,14 +59,17 @@ def train_per_scene(methods: dict, scenes, workers: int | None = None, log=None)
     with ThreadPoolExecutor(workers, thread_name_prefix="sfmnn-train") as pool:
         futures = [pool.submit(m.model, s) for m, s in jobs]  # distinct (method, scene): no model is trained twice
         try:
+            done, _ = wait(futures, return_when=FIRST_EXCEPTION)  # the first failure, whichever job it is
             for f in futures:
-                f.result()
+                if f in done:
+                    f.result()  # raises that job's error
         except BaseException as exc:
-            for f in futures:
-                f.cancel()
+            pool.shutdown(wait=False, cancel_futures=True)
             if isinstance(exc, KeyboardInterrupt) and log is not None:
                 log("interrupted: waiting for the trainings under way to finish (they are kept in the cache)")
             raise
+        for f in futures:
+            f.result()
 
 
 __all__ = ["PerScene", "train_per_scene"]

@@ -152,7 +152,7 @@ def _crowd_section(out: Path, seed: int, summary: dict, say) -> list[str]:
     command = (f"sfmnn simulate crowd --layout {CROWD['layout']} --peds {CROWD['peds']} --seconds {CROWD['seconds']:g} "
                f"--seed {seed} --out data/crowd.safetensors && sfmnn animate data/crowd.safetensors --every 2 --out crowd.gif")
     return ["## 7. Beyond the paper: a crowd (docs/simulator.md)", "",
-            f"{CROWD['peds']} walkers in a 20 m corridor, half bound east and half west, with the forces between "
+            f"{CROWD['peds']} walkers in a 20 m corridor, each bound east or west (at random), with the forces between "
             f"pedestrians (anisotropic repulsion and body contact); {left} reached their goal in {CROWD['seconds']:g} s. "
             f"`{command}`", "", "![crowd](crowd.gif)", ""]
 

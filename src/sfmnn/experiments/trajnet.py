@@ -49,21 +49,23 @@ def _observed(scene: TrajnetScene, where: str) -> tuple[np.ndarray, np.ndarray, 
     if obs < OBS_STEPS:
         raise InputError(f"{where}: scene {scene.id} has {len(scene.frames)} frames; the evaluation needs at least "
                          f"{OBS_STEPS} observed and {PRED_LENGTH} future ones")
-    window = scene.positions[obs - OBS_STEPS : obs]
-    if not np.isfinite(window[:, 0]).all() or not np.isfinite(scene.positions[obs:, 0]).all():
-        raise InputError(f"{where}: scene {scene.id}'s primary pedestrian {scene.primary} misses frames")
+    window = scene.positions[obs - OBS_STEPS : obs]  # the scene's frames are the primary's: it is in every one
     columns = np.flatnonzero(np.isfinite(window).all(axis=(0, 2)))  # 0 (the primary) first
     dt = 1.0 / scene.fps if scene.fps else DEFAULT_DT
     return np.transpose(window[:, columns], (1, 0, 2)), columns, dt
+
+
+def check_scenes(files: dict[str, list[TrajnetScene]]) -> dict:
+    """Every scene's method input ({file: [(scene, observed, columns, dt)]}), or InputError naming the
+    file and scene that cannot be evaluated: run before anything is trained."""
+    return {name: [(s, *_observed(s, name)) for s in scenes] for name, scenes in files.items()}
 
 
 def evaluate_trajnet(files: dict[str, list[TrajnetScene]], methods: dict[str, Method]) -> dict:
     """Score every method on every scene. Returns {"files": {name: {method: metrics}}, "overall":
     {method: metrics over all scenes}}; metrics: ade, fde (m), col_i, col_ii (%), n (scenes), and for
     multi-mode methods topk_ade, topk_fde (m)."""
-    inputs = {name: [(s, *_observed(s, name)) for s in scenes] for name, scenes in files.items()}  # check all first
-    if not any(inputs.values()):
-        raise InputError("no scenes to evaluate in the given TrajNet++ files")
+    inputs = check_scenes(files)  # all checked before any method runs
     rows: dict[str, dict[str, list]] = {m: {} for m in methods}
     for name, scenes in inputs.items():
         for method, predict in methods.items():
@@ -118,4 +120,4 @@ def markdown_table(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["collision", "evaluate_trajnet", "markdown_table"]
+__all__ = ["check_scenes", "collision", "evaluate_trajnet", "markdown_table"]

@@ -376,7 +376,9 @@ class Predictor:
     def warmup(self, n: int, *, goals: int = 0, walls=None, horizon: float = 4.8, step: float = 0.1,
                history: int = 10, dt: float | None = None) -> None:
         """Compile the bucket of n pedestrians (with `goals` candidate goals, the given walls, the
-        horizon and step, and `history` samples at dt) so that the first real call is fast."""
+        horizon and step, and `history` samples at dt) so that the first real call is fast. One
+        pedestrian has a bucket of its own (1; 2 to 8 share 8): a loop that may see one pedestrian
+        alone warms up n = 1 too."""
         dt = self.dt if dt is None else dt
         k = np.arange(history)[None, :, None] * dt
         pos = np.concatenate([k * 1.0, k * 0.5], axis=-1).repeat(max(n, 1), 0)

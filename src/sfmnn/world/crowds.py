@@ -44,8 +44,8 @@ class CrowdLayout:
 
 
 def corridor(length: float = 20.0, width: float = 4.0, area_depth: float = 3.0) -> CrowdLayout:
-    """Along x from 0 to `length`, y from 0 to `width`, open ends: everyone starts anywhere in it, half
-    bound for `area_depth` m beyond its east end, half for beyond its west end."""
+    """Along x from 0 to `length`, y from 0 to `width`, open ends: everyone starts anywhere in it,
+    bound (each at random) for `area_depth` m beyond its east end or beyond its west end."""
     if not (length > 0 and width > 0 and area_depth > 0):
         raise InputError(f"corridor: need length, width and area_depth > 0, got {length}, {width}, {area_depth}")
     walls = polyline_segments(((-area_depth, 0.0), (length + area_depth, 0.0)), ((-area_depth, width), (length + area_depth, width)))
@@ -60,7 +60,7 @@ def crossing(width: float = 4.0, arm: float = 12.0, area_depth: float = 3.0) -> 
     west arm to the east end and from the south arm to the north end (starts up to 1 m short of the
     junction)."""
     if not (width > 0 and arm > width / 2 + max(area_depth, 1.0) and area_depth > 0):
-        raise InputError(f"crossing: need width > 0, area_depth > 0 and arm > width/2 + area_depth, got {width}, {arm}, {area_depth}")
+        raise InputError(f"crossing: need width > 0, area_depth > 0 and arm > width/2 + max(area_depth, 1 m), got {width}, {arm}, {area_depth}")
     h = width / 2
     walls = polyline_segments(*[((sx * arm, sy * h), (sx * h, sy * h), (sx * h, sy * arm)) for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))])
     flows = (Flow(Area("west arm", (-arm, -h), (-h - 1.0, h)), Area("east end", (arm - area_depth, -h), (arm, h))),
@@ -71,8 +71,8 @@ def crossing(width: float = 4.0, arm: float = 12.0, area_depth: float = 3.0) -> 
 def bottleneck(room: float = 8.0, door: float = 1.0, beyond: float = 4.0) -> CrowdLayout:
     """A closed room x in [-room, 0], y in [-room/2, room/2], a door `door` m wide centred in its right
     wall (x = 0), and a goal area `beyond` m past it."""
-    if not (room > 0 and 0 < door < room and beyond > 0):
-        raise InputError(f"bottleneck: need room > 0, 0 < door < room and beyond > 0, got {room}, {door}, {beyond}")
+    if not (room > 0 and 0 < door < room and beyond >= 2.0):
+        raise InputError(f"bottleneck: need room > 0, 0 < door < room and beyond >= 2 m, got {room}, {door}, {beyond}")
     h, d = room / 2, door / 2
     walls = polyline_segments(((0.0, d), (0.0, h), (-room, h), (-room, -h), (0.0, -h), (0.0, -d)))
     flows = (Flow(Area("room", (-room, -h), (-1.0, h)), Area("beyond", (beyond - 1.0, -h), (beyond, h))),)

@@ -41,13 +41,15 @@ def attraction_force(v, e_d, v_d, tau, m):
     return (m / tau)[..., None] * (v_d[..., None] * e_d - v)
 
 
-def wall_force(p, v, walls, wall: WallParams):
+def wall_force(p, v, walls, wall: WallParams, radius_m=None):
     """Sum over wall segments of f_w, N.
 
-    p, v: (..., 2) m and m/s; walls: (W, 2, 2) m. Returns (..., 2) N (zeros when W = 0).
+    p, v: (..., 2) m and m/s; walls: (W, 2, 2) m; radius_m (...) m each body's radius (None: wall.r).
+    Returns (..., 2) N (zeros when W = 0).
     """
     d, nx, ny = wall_components(p, walls)
-    normal, friction = contact_law(wall.r - d, wall.A, wall.B, wall.k1, wall.k2)
+    r = wall.r if radius_m is None else radius_m[..., None]
+    normal, friction = contact_law(r - d, wall.A, wall.B, wall.k1, wall.k2)
     fx, fy = normal * nx, normal * ny
     if wall.k2:  # t = (-n_y, n_x); the wall stands, so the relative tangential velocity is -(v . t)
         slide = friction * (-v[..., 0:1] * ny + v[..., 1:2] * nx)

@@ -128,7 +128,8 @@ def body_contact_n(r, v_a, v_b, radii_m, law: BodyContact):
 def all_neighbours(n: int) -> np.ndarray:
     """Neighbour indices (n, n - 1): everyone else (for small crowds; padding-free)."""
     idx = np.arange(n)
-    return np.stack([np.delete(idx, i) for i in idx]).reshape(n, max(n - 1, 0)).astype(np.int32)
+    rows = [np.delete(idx, i) for i in idx]
+    return (np.stack(rows) if rows else np.zeros((0, 0))).reshape(n, max(n - 1, 0)).astype(np.int32)
 
 
 def social_acceleration_m_s2(p, v, e, neighbours, mass_kg, radius_m, anisotropic: AnisotropicRepulsion | None,
