@@ -167,3 +167,5 @@ def test_evaluate_trajnet_command(tmp_path, capsys):
     assert "topk_ade" in result["overall"]["SFM-NN modes-3"] and result["overall"]["CV"]["n"] == 1
     assert main(["evaluate", "trajnet", "--data", str(tmp_path / "missing.ndjson")]) == 1
     assert "no such file or folder" in capsys.readouterr().err
+    assert main(["evaluate", "trajnet", "--data", str(path), "--eth-true-time"]) == 1
+    assert "--eth-true-time: for sfmnn evaluate eth-ucy" in capsys.readouterr().err

@@ -344,6 +344,10 @@ def _evaluate_trajnet(args) -> None:
 
     if args.data is None:
         raise InputError("sfmnn evaluate trajnet needs --data FILE_OR_DIR (TrajNet++ .ndjson)")
+    foreign = [flag for flag, given in (("--data-dir", args.data_dir), ("--paper-model", args.paper_model), ("--eth-true-time", args.eth_true_time))
+               if given]
+    if foreign:
+        raise InputError(f"{', '.join(foreign)}: for sfmnn evaluate eth-ucy, not trajnet")
     files = read_trajnet(args.data)  # read and check every file and scene before training anything
     check_scenes(files)
     if args.out:
