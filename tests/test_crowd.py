@@ -69,7 +69,13 @@ def test_same_seed_same_bytes_and_the_file_round_trips(tmp_path):
         load_crowd(tmp_path / "bad.safetensors")
 
 
-def test_bad_requests_are_refused_before_simulating():
+def test_bad_requests_are_refused_before_simulating(monkeypatch):
+    import sfmnn.data.crowd as crowd_module
+
+    def never(*args, **kwargs):
+        raise AssertionError("the simulation started")
+
+    monkeypatch.setattr(crowd_module, "_integrate", never)
     with pytest.raises(InputError, match="do not fit"):
         simulate_crowd(make_layout("bottleneck"), CrowdConfig(peds=5000))
     with pytest.raises(InputError, match="unknown crowd layout"):

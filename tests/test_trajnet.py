@@ -134,20 +134,21 @@ def test_cv_on_converted_eth_ucy_is_the_eth_ucy_evaluator_s_cv(tmp_path):
         assert got["n"] == want["n"] and got["ade"] == pytest.approx(want["ade"], rel=1e-12) and got["fde"] == pytest.approx(want["fde"], rel=1e-12)
 
 
-def test_bad_files_name_the_file_and_line(tmp_path):
+@pytest.mark.parametrize("text, match", [
+    ('{"scene": {"id": 0, "p": 1, "s": 0, "e": 20}}\n{"track": {"f": 3, "p": 1, "x": "a", "y": 0}}\n',
+     r"bad.ndjson, line 2: x must be a finite number"),
+    ('{"scene": {"id": 0, "p": 1, "s": 0, "e": 20, "fps": -2.5}}\n', r"bad.ndjson, line 1: fps must be > 0"),
+    ('{"track": {"f": 3, "p": 1, "x": 0.0, "y": 0}}\n', r"bad.ndjson: no scene rows"),
+    ("not json\n", r"bad.ndjson, line 1: not JSON"),
+])
+def test_bad_lines_name_the_file_and_line(tmp_path, text, match):
     bad = tmp_path / "bad.ndjson"
-    bad.write_text('{"scene": {"id": 0, "p": 1, "s": 0, "e": 20}}\n{"track": {"f": 3, "p": 1, "x": "a", "y": 0}}\n')
-    with pytest.raises(InputError, match=r"bad.ndjson, line 2: x must be a finite number"):
+    bad.write_text(text)
+    with pytest.raises(InputError, match=match):
         read_ndjson(bad)
-    bad.write_text('{"scene": {"id": 0, "p": 1, "s": 0, "e": 20, "fps": -2.5}}\n')
-    with pytest.raises(InputError, match=r"line 1: fps must be > 0"):
-        read_ndjson(bad)
-    bad.write_text('{"track": {"f": 3, "p": 1, "x": 0.0, "y": 0}}\n')
-    with pytest.raises(InputError, match=r"no scene rows"):
-        read_ndjson(bad)
-    bad.write_text("not json\n")
-    with pytest.raises(InputError, match=r"line 1: not JSON"):
-        read_ndjson(bad)
+
+
+def test_an_empty_folder_and_a_too_short_scene_are_refused(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(InputError, match="no .ndjson files"):
         read_trajnet(tmp_path / "empty")

@@ -79,8 +79,6 @@ def cmd_simulate(args) -> None:
 
 
 def _simulate_crowd(args) -> None:
-    import numpy as np
-
     from sfmnn.data.crowd import CrowdConfig, simulate_crowd
     from sfmnn.files import check_writable
     from sfmnn.world.crowds import make_layout
@@ -94,7 +92,7 @@ def _simulate_crowd(args) -> None:
     check_writable(args.out)
     crowd = simulate_crowd(layout, cfg)
     crowd.save(args.out)
-    left = int(np.isnan(crowd.positions[-1, :, 0]).sum())
+    left = crowd.arrived
     summary = {"path": str(args.out), "layout": args.layout, "peds": cfg.peds, "seconds": cfg.seconds, "seed": cfg.seed,
                "samples": int(crowd.positions.shape[0]), "reached_goal": left}
     _emit(args, summary, f"wrote {args.out}: {_plural(cfg.peds, 'walker')} in the {args.layout} for {cfg.seconds:g} s, "

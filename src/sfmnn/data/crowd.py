@@ -90,6 +90,11 @@ class Crowd:
     dt: float
     config: dict
 
+    @property
+    def arrived(self) -> int:
+        """How many walkers reached their goal (and left) by the last recorded step."""
+        return int(np.isnan(self.positions[-1, :, 0]).sum())
+
     def save(self, path) -> Path:
         tensors = {k: getattr(self, k) for k in ("positions", "velocities", "flow", "goal", "v_d", "tau", "mass", "radius")}
         tensors["walls"] = self.layout.walls.astype(np.float64)
@@ -185,7 +190,7 @@ def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: C
     v0 = desired_direction(nav, f32["start"], plan_goal(nav, f32["goal"])) * f32["v_d"][:, None]  # already walking at v_d
     state, parts = (f32["start"], v0, jnp.ones(n, bool)), []
     capacity, most = cfg.cell_capacity, cfg.max_neighbours
-    while sum(len(p) for p, _ in parts) < records:
+    while len(parts) * chunk < records:
         # a chunk at a time: one whose neighbour lists overflowed runs again from its start with twice the room
         after, p, v, overflow = _integrate(nav, state, f32["goal"], f32["v_d"], f32["tau"], f32["mass"], f32["radius"], cfg=cfg,
                                            records=chunk, cell_capacity=capacity, max_neighbours=most)

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from sfmnn.errors import InputError
+from sfmnn.files import atomic_write
 
 
 @dataclass(frozen=True)
@@ -125,8 +126,6 @@ def write_ndjson(path, scenes: list[dict], tracks: list[tuple[int, int, float, f
     lines = [json.dumps({"scene": s}) for s in scenes]
     lines += [json.dumps({"track": {"f": int(f), "p": int(p), "x": float(x), "y": float(y)}})
               for f, p, x, y in sorted(tracks, key=lambda r: (r[0], r[1]))]
-    from sfmnn.files import atomic_write
-
     return atomic_write(Path(path), ("\n".join(lines) + "\n").encode())
 
 

@@ -64,7 +64,7 @@ def animate(film: Film, out, fps: float = 10.0, every: int = 1, tail_s: float = 
     if film.goals is not None:
         ax.scatter(film.goals[:, 0], film.goals[:, 1], marker="x", s=12, color="tab:green", alpha=0.4)
     n = p.shape[1]
-    colours = pyplot().get_cmap("tab10")(np.arange(n) % 10)
+    colours = plt.get_cmap("tab10")(np.arange(n) % 10)
     fig.canvas.draw()  # lay the axes out, so that a metre's length on screen is known
     points_per_m = ax.get_window_extent().width / (hi[0] - lo[0]) * 72 / fig.dpi
     size = 8.0 if film.radius is None else (2 * film.radius * points_per_m) ** 2  # bodies to scale (marker area, points^2)

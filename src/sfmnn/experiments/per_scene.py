@@ -52,24 +52,22 @@ def train_per_scene(methods: dict, scenes, workers: int | None = None, log=None)
     jobs = sorted(((m, s) for m in unique for s in dict.fromkeys(scenes) if s not in m._models),
                   key=lambda job: -job[0].cost)  # stable: equal costs keep the table's order
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
-    if workers == 1 or len(jobs) < 2:
+    if workers == 1:
         for m, s in jobs:
             m.model(s)
         return
     with ThreadPoolExecutor(workers, thread_name_prefix="sfmnn-train") as pool:
         futures = [pool.submit(m.model, s) for m, s in jobs]  # distinct (method, scene): no model is trained twice
         try:
-            done, _ = wait(futures, return_when=FIRST_EXCEPTION)  # the first failure, whichever job it is
+            done, _ = wait(futures, return_when=FIRST_EXCEPTION)  # all, or up to the first failure, whichever job it is
             for f in futures:
                 if f in done:
-                    f.result()  # raises that job's error
+                    f.result()  # raises a failed job's error
         except BaseException as exc:
             pool.shutdown(wait=False, cancel_futures=True)
             if isinstance(exc, KeyboardInterrupt) and log is not None:
                 log("interrupted: waiting for the trainings under way to finish (they are kept in the cache)")
             raise
-        for f in futures:
-            f.result()
 
 
 __all__ = ["PerScene", "train_per_scene"]

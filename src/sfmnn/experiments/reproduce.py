@@ -145,9 +145,7 @@ def _crowd_section(out: Path, seed: int, summary: dict, say) -> list[str]:
     crowd = simulate_crowd(make_layout(CROWD["layout"]), cfg)
     crowd.save(out / "data" / "crowd.safetensors")
     animate(crowd_film(crowd), out / "crowd.gif", every=2)
-    import numpy as np
-
-    left = int(np.isnan(crowd.positions[-1, :, 0]).sum())
+    left = crowd.arrived
     summary["crowd"] = CROWD | {"seed": seed, "reached_goal": left}
     command = (f"sfmnn simulate crowd --layout {CROWD['layout']} --peds {CROWD['peds']} --seconds {CROWD['seconds']:g} "
                f"--seed {seed} --out data/crowd.safetensors && sfmnn animate data/crowd.safetensors --every 2 --out crowd.gif")

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sfmnn.errors import InputError
-from sfmnn.world.scenes import Area, polyline_segments
+from sfmnn.world.scenes import Area, build, polyline_segments
 
 
 @dataclass(frozen=True)
@@ -92,12 +92,7 @@ LAYOUTS = {"corridor": corridor, "crossing": crossing, "bottleneck": bottleneck,
 
 def make_layout(name: str, **size) -> CrowdLayout:
     """The layout called `name` with optional size arguments."""
-    if name not in LAYOUTS:
-        raise InputError(f"unknown crowd layout {name!r}: choose one of {', '.join(LAYOUTS)}")
-    try:
-        return LAYOUTS[name](**size)
-    except TypeError as exc:
-        raise InputError(f"layout {name}: {exc}") from None
+    return build(LAYOUTS, "crowd layout", name, **size)
 
 
 __all__ = ["LAYOUTS", "CrowdLayout", "Flow", "bottleneck", "corridor", "crossing", "make_layout", "plaza"]

@@ -122,11 +122,16 @@ def hallway(
 BUILDERS = {"open": open_scene, "cross": cross, "hallway": hallway}
 
 
+def build(builders: dict, what: str, name: str, **size):
+    """builders[name](**size), or InputError naming `what` (scene, crowd layout) and the choices."""
+    if name not in builders:
+        raise InputError(f"unknown {what} {name!r}: choose one of {', '.join(builders)}")
+    try:
+        return builders[name](**size)
+    except TypeError as exc:
+        raise InputError(f"{what} {name}: {exc}") from None
+
+
 def make_scene(name: str, **size) -> Scene:
     """The scene called `name` (open, cross, hallway) with optional size arguments."""
-    if name not in BUILDERS:
-        raise InputError(f"unknown scene {name!r}: choose one of {', '.join(BUILDERS)}")
-    try:
-        return BUILDERS[name](**size)
-    except TypeError as exc:
-        raise InputError(f"scene {name}: {exc}") from None
+    return build(BUILDERS, "scene", name, **size)
