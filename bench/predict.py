@@ -18,6 +18,8 @@ implementations interleaved in `--rounds` rounds so that a change of load hits a
   the goal filter (so that row does less work than sfmnn's).
 - modes-3, modes-20: the shipped mode models (K paths and their probabilities from the GPB1 filter), if
   installed.
+- net1 joint: everyone predicted together (`joint=True`: every pair pushes, up to 400 pedestrians);
+  net1 robot: each pedestrian reacts to a robot crossing the area (`robot=`, its planned path).
 
     .venv/bin/python bench/predict.py [--rounds 5] [--seconds 0.4] [--walls] [--json PATH]
         [--net1 FILE] [--net2 FILE] [--no-torch] [--low-latency [CORE]] [--pause MS]
@@ -54,7 +56,10 @@ SIZES = (1, 10, 100, 1000)
 SAMPLES, DT_IN = 8, 0.4  # the observation
 HORIZON, STEP = 4.8, 0.1
 GOALS = np.array([[12.0, 0.0], [0.0, 12.0], [-12.0, 0.0]])
-TARGETS = {(1, "net1"): (0.3, "ms"), (1000, "net2"): (8.0, "x CV")}  # issue 13: 0.3 ms; within 8x CV numpy
+TARGETS = {(1, "net1"): (0.3, "ms"), (1000, "net2"): (8.0, "x CV"),  # issue 13: 0.3 ms; within 8x CV numpy
+           (100, "net1 joint"): (5.0, "ms")}  # issue 15
+JOINT_SIZES = (1, 10, 100, 400)  # joint prediction takes at most Predictor's MAX_JOINT (512) pedestrians
+ROBOT = np.stack([np.linspace(-6.0, 6.0, 48), np.full(48, 0.5)], -1)  # m: crossing the area in 4.8 s
 
 
 def machine() -> dict:
@@ -192,6 +197,7 @@ def main(argv=None) -> int:
     cases = [("net1", None, None), ("net2", GOALS, None)]
     modes = {name: Predictor.from_pretrained(name) for name in ("modes-3", "modes-20") if name in pretrained_names()}
     cases += [(name, None, None) for name in modes]
+    cases += [("net1 joint", None, None), ("net1 robot", None, None)]
     if args.walls:
         from sfmnn.world.scenes import make_scene
 
@@ -200,12 +206,16 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(0)
     rows, raw = [], []
     for name, goals, walls in cases:
-        pred = modes.get(name) or (p1 if name == "net1" else p2)
-        tnet = None if name in modes else torch1 if name == "net1" else torch2
-        for n in SIZES:
+        pred = modes.get(name) or (p1 if name.startswith("net1") else p2)
+        tnet = None if name in modes or name in ("net1 joint", "net1 robot") else torch1 if name == "net1" else torch2
+        for n in JOINT_SIZES if name == "net1 joint" else SIZES:
             area = 8.0 if walls is None else 1.2  # with walls: in the cross's central square
             pool = [histories(rng, n, area) for _ in range(8)]
             kw = dict(goals=goals, walls=walls, dt=DT_IN, horizon=HORIZON, step=STEP)
+            if name == "net1 joint":
+                kw["joint"] = True
+            if name == "net1 robot":
+                kw["robot"] = ROBOT
             t = time.perf_counter()
             first = pred.predict(pool[0], **kw)
             warm = time.perf_counter() - t

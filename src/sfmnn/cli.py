@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import math
 import os
 import re
 import signal
@@ -188,6 +189,61 @@ def cmd_train_modes(args) -> None:
                          f"{model.metrics['val_ade']:.3f} m, FDE {model.metrics['val_fde']:.3f} m, {summary['seconds']:.1f} s")
 
 
+def cmd_train_social(args) -> None:
+    from dataclasses import replace
+
+    from sfmnn.files import check_writable
+    from sfmnn.learn.social import SocialModel, load_social, readout, save_social
+    from sfmnn.world.social import AnisotropicRepulsion
+
+    if (args.data is not None and args.data_dir is not None) or (args.data is None and args.data_dir is None
+                                                                  and not os.environ.get("SFMNN_DATA_DIR")):
+        raise InputError("train social needs --data FILE (a crowd from sfmnn simulate crowd) or --data-dir DIR (ETH/UCY), not both")
+    if not (args.overlap >= 0 and math.isfinite(args.overlap)):
+        raise InputError(f"--overlap must be a finite number >= 0, got {args.overlap}")
+    if not 0 < args.phi <= 180:
+        raise InputError(f"--phi must be a field of view's half-angle in (0, 180] degrees, got {args.phi}")
+    if args.init is not None and args.data is not None:
+        raise InputError("--init starts the fit on ETH/UCY (--data-dir); a crowd's fit starts from a fixed law")
+    if args.init is not None:
+        load_social(args.init)  # checked before anything is read
+    check_writable(args.out)
+    start = time.perf_counter()
+    if args.data is not None:  # a simulated crowd: its own law is recovered
+        from sfmnn.data.crowd import load_crowd
+        from sfmnn.learn.train_social import fit_crowd
+
+        crowd = load_crowd(args.data)
+        params, history = fit_crowd(crowd, steps=args.epochs or 300, init=AnisotropicRepulsion(V0=1.0, sigma=0.5, dt_s=0.2, c=0.8,
+                                                                                              phi_deg=args.phi))
+        model = SocialModel(params, {"steps": args.epochs or 300, "loss": "velocity one record later"},
+                            {"crowd": str(args.data), "layout": crowd.layout.name}, {"loss_first": history[0], "loss_last": history[-1]})
+    else:
+        from sfmnn.data.download import resolve_data_dir
+        from sfmnn.experiments.social_fit import eth_ucy_samples, fit_real
+        from sfmnn.predict.predictor import Predictor
+
+        data_dir = resolve_data_dir(args.data_dir)
+        predictor = Predictor.from_file(_model_file(args.model))
+        train = eth_ucy_samples(data_dir, args.fold, "train", predictor, every=args.every)  # all read before training
+        val = eth_ucy_samples(data_dir, args.fold, "val", predictor)
+        say = None if args.quiet or args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
+        init = AnisotropicRepulsion(V0=1.0, sigma=0.15, c=0.01, phi_deg=args.phi)
+        if args.init is not None:  # e.g. the law recovered from a crowd: its numbers, this field of view
+            init = replace(load_social(args.init).law, phi_deg=args.phi)
+        epochs = args.epochs or 3
+        params, record = fit_real(train, val, predictor, init=init, overlap=args.overlap, epochs=epochs, seed=args.seed, log=say)
+        model = SocialModel(params, {"epochs": epochs, "overlap": args.overlap, "seed": args.seed, "model": args.model,
+                                     "every": args.every, "phi_deg": args.phi},
+                            {"data": "eth_ucy", "fold": args.fold, "train": len(train), "val": len(val)}, record["losses"])
+    save_social(args.out, model)
+    law = readout(params)
+    summary = {"path": str(args.out), "law": {k: getattr(law, k) for k in ("V0", "sigma", "dt_s", "phi_deg", "c")},
+               "seconds": time.perf_counter() - start}
+    _emit(args, summary, f"wrote {args.out}: V0 {law.V0:.3g} m^2/s^2, sigma {law.sigma:.3g} m, dt_s {law.dt_s:.3g} s, "
+                         f"field of view {law.phi_deg:g} deg (weight {law.c:.3g} behind), {summary['seconds']:.1f} s")
+
+
 def cmd_train(args) -> None:
     from sfmnn.files import check_writable
     from sfmnn.learn.model import save_model
@@ -196,6 +252,8 @@ def cmd_train(args) -> None:
 
     if args.net == "modes":
         return cmd_train_modes(args)
+    if args.net == "social":
+        return cmd_train_social(args)
     if args.data is None:
         raise InputError(f"train {args.net} needs --data FILE (a dataset from sfmnn simulate)")
     cfg = TrainConfig(net=args.net, wall_form=args.wall_form, epochs=300 if args.epochs is None else args.epochs, batch=args.batch, lr=args.lr,
@@ -282,7 +340,23 @@ def cmd_inspect(args) -> None:
     from sfmnn.files import file_kind
     from sfmnn.learn.model import describe
 
-    path = _model_file(args.model)
+    if args.model == "social" and not Path(args.model).exists():  # the shipped social branch
+        from sfmnn.predict.predictor import social_path
+
+        path = social_path()
+    else:
+        path = _model_file(args.model)
+    if file_kind(path) == "social":
+        from sfmnn.learn.social import load_social
+
+        model = load_social(path)
+        law = model.law
+        values = {k: getattr(law, k) for k in ("V0", "sigma", "dt_s", "phi_deg", "c")}
+        _emit(args, {"kind": "social", "law": values, "training": model.training, "trained_on": model.trained_on},
+              f"{path.name}: the pedestrians' anisotropic repulsion (sfmnn.learn.social): strength V0 {law.V0:.3g} m^2/s^2, "
+              f"range sigma {law.sigma:.3g} m, the other's step taken {law.dt_s:.3g} s ahead, field of view "
+              f"{law.phi_deg:g} deg (weight {law.c:.3g} outside it)")
+        return
     if file_kind(path) == "modes":
         from sfmnn.learn.modes import filter_readout, load_modes, readout
 
@@ -333,11 +407,12 @@ def cmd_plot_forces(args) -> None:
 def _evaluate_trajnet(args) -> None:
     from sfmnn.data.trajnet import read_trajnet
     from sfmnn.experiments.learned_baselines import FitConfig
-    from sfmnn.experiments.table_methods import TableConfig, predictor_modes_method, table_methods
+    from sfmnn.experiments.table_methods import TableConfig, predictor_method, predictor_modes_method, table_methods
     from sfmnn.experiments.trajnet import check_scenes, evaluate_trajnet, markdown_table
     from sfmnn.files import check_writable
     from sfmnn.learn.model import load_model
     from sfmnn.learn.recipes import build
+    from sfmnn.learn.social import load_social
     from sfmnn.predict.predictor import Predictor
 
     if args.data is None:
@@ -346,6 +421,10 @@ def _evaluate_trajnet(args) -> None:
                if given]
     if foreign:
         raise InputError(f"{', '.join(foreign)}: for sfmnn evaluate eth-ucy, not trajnet")
+    if args.social is not None and not args.joint:
+        raise InputError("--social is the law of the joint columns: pass --joint with it")
+    if args.social is not None:
+        load_social(args.social)  # checked before anything is read or trained
     files = read_trajnet(args.data)  # read and check every file and scene before training anything
     check_scenes(files)
     if args.out:
@@ -360,6 +439,10 @@ def _evaluate_trajnet(args) -> None:
         models = {"SFM-NN paper": build("net1-paper"), "SFM-NN default": Predictor(build("net1"))}
     cfg = TableConfig(learned=() if args.learned == "none" else ("synthetic",), fit=FitConfig(epochs=args.baseline_epochs))
     methods = table_methods(None, models, cfg, cache=args.cache or (args.out / "models" if args.out else None), log=say)
+    if args.joint:  # beside each Predictor column, the same network predicting every scene's pedestrians together
+        law = None if args.social is None else load_social(args.social).law
+        methods |= {f"{name} joint": predictor_method(Predictor(p.model, social=law), joint=True)
+                    for name, p in models.items() if isinstance(p, Predictor)}
     if args.modes:
         methods |= {f"SFM-NN {name}": predictor_modes_method(Predictor.from_pretrained(name)) for name in ("modes-3", "modes-20")}
     result = evaluate_trajnet(files, methods)
@@ -377,6 +460,8 @@ def cmd_evaluate(args) -> None:
         return _evaluate_trajnet(args)
     if args.data is not None:
         raise InputError("--data is for sfmnn evaluate trajnet; ETH/UCY takes --data-dir")
+    if args.joint or args.social is not None:
+        raise InputError("--joint and --social are for sfmnn evaluate trajnet (the ETH/UCY table predicts each window alone)")
     from sfmnn.data.download import resolve_data_dir
     from sfmnn.experiments.benchmark import PAPER_TABLE, check_eth_ucy, evaluate_eth_ucy, markdown_table, write_tables
     from sfmnn.experiments.learned_baselines import FitConfig
@@ -462,7 +547,8 @@ def _points(text: str | None, what: str):
 
 def cmd_predict(args) -> None:
     from sfmnn.files import check_writable
-    from sfmnn.predict.predictions_io import json_text, read_histories, write_prediction
+    from sfmnn.learn.social import load_social
+    from sfmnn.predict.predictions_io import json_text, read_histories, read_robot, robot_at, write_prediction
     from sfmnn.predict.predictor import Predictor
 
     to_stdout = str(args.out) == "-"
@@ -471,13 +557,15 @@ def cmd_predict(args) -> None:
     columns = _columns(args.columns)
     if columns and args.input.suffix.lower() != ".csv":
         raise InputError(f"--columns names CSV columns, but {args.input} is read as an ETH/UCY text file (name it *.csv)")
-    predictor = Predictor.from_file(_model_file(args.model))
+    social = None if args.social is None else load_social(args.social).law
+    predictor = Predictor.from_file(_model_file(args.model), social=social)
     if not to_stdout:
         check_writable(args.out)
     options = {"frame_seconds": args.frame_seconds, "history": args.history, "until": args.until}
     if columns:  # read_csv's option only (checked above)
         options["columns"] = columns
     histories = read_histories(args.input, **options)
+    robot = None if args.robot is None else read_robot(args.robot, frame_seconds=args.frame_seconds)
     goals = _points(args.goals, "--goals")
     walls = None
     if args.walls:
@@ -485,8 +573,12 @@ def cmd_predict(args) -> None:
         if len(flat) % 2:
             raise InputError("--walls needs pairs of end points: 'x0,y0;x1,y1;...'")
         walls = flat.reshape(-1, 2, 2)
+    if robot is not None:  # the robot's plan read at the prediction times t0 + step .. t0 + H step
+        t0 = predictor.histories(histories.positions, times=histories.times).t0
+        robot = robot_at(*robot, t0 + predictor.prediction_times(args.horizon, args.step))
     pred = predictor.predict(histories.positions, times=histories.times, walls=walls, goals=goals,
-                             horizon=args.horizon, step=args.step)
+                             horizon=args.horizon, step=args.step, joint=args.joint, robot=robot,
+                             robot_radius=args.robot_radius)
     counts = {s: int((pred.status == s).sum()) for s in sorted(set(pred.status.tolist()))}
     text = (f"{_plural(len(histories), 'pedestrian')}, {_plural(int(pred.positions.shape[1]), 'step')}"
             f" ({', '.join(f'{k} {v}' for k, v in counts.items())})")
@@ -581,8 +673,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=_positive_int, default=60, help="trajectories to draw (default 60)")
 
     p = command("train", cmd_train, "train Net1 or Net2 on a simulated dataset (the paper's protocol by default)")
-    p.add_argument("net", choices=["net1", "net2", "modes"],
-                   help="net1 (open space), net2 (with walls and a given goal), or modes (K modes, on ETH/UCY-style folders)")
+    p.add_argument("net", choices=["net1", "net2", "modes", "social"],
+                   help="net1 (open space), net2 (with walls and a given goal), modes (K modes, on ETH/UCY-style folders), "
+                        "or social (the pedestrians' repulsion: from a crowd file, or ETH/UCY)")
     p.add_argument("--data", type=Path, help="dataset file from sfmnn simulate (net1, net2)")
     p.add_argument("--data-dir", help="modes: ETH/UCY folder (layout <scene>/<split>/*.txt; default: $SFMNN_DATA_DIR)")
     p.add_argument("--modes", type=_positive_int, default=3, help="modes: how many (default 3)")
@@ -591,7 +684,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="modes: all five scenes (default), or leave this scene out (its test split is not read)")
     p.add_argument("--protocol", choices=["schoeller", "sgan"], default="schoeller", help="modes: benchmark windows (default schoeller)")
     p.add_argument("--out", type=Path, required=True, help="output model file (.safetensors)")
-    p.add_argument("--epochs", type=_positive_int, help="passes over the training samples (default 300; modes: at most 40)")
+    p.add_argument("--epochs", type=_positive_int, help="passes over the training samples (default 300; modes: at most 40; "
+                   "social: 3 on ETH/UCY, Adam steps on a crowd 300)")
     p.add_argument("--batch", type=_positive_int, default=128, help="samples per Adam step (default 128)")
     p.add_argument("--lr", type=float, default=0.005, help="Adam learning rate (default 0.005)")
     p.add_argument("--seed", type=int, default=0, help="initial weights and shuffling (default 0)")
@@ -601,9 +695,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise", type=float, default=0.0, help="m, sd of Gaussian noise on the observed positions (default 0)")
     p.add_argument("--checkpoint", type=Path, help="checkpoint file written every epoch (default: OUT.checkpoint)")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run from its checkpoint")
+    p.add_argument("--overlap", type=float, default=0.0,
+                   help="social on ETH/UCY: weight of the predicted bodies' overlap beside the ADE/FDE loss (default 0)")
+    p.add_argument("--phi", type=float, default=100.0, help="social: the field of view's half-angle, deg (default 100, socialforce's)")
+    p.add_argument("--every", type=_positive_int, default=4, help="social on ETH/UCY: every k-th training scene (default 4)")
+    p.add_argument("--init", type=Path, help="social on ETH/UCY: start from this social file's law (e.g. one fitted on a crowd) "
+                   "instead of V0 1, sigma 0.15 m, c 0.01")
+    p.add_argument("--model", default="net1", help="social on ETH/UCY: the network the pedestrians walk with (default net1)")
 
     p = command("inspect", cmd_inspect, "what a model's weights mean in physical units (v_d, tau, A, B)")
-    p.add_argument("model", help="a model file, or a shipped model's name (sfmnn models)")
+    p.add_argument("model", help="a model file, or a shipped model's name (sfmnn models; `social`: the shipped social branch)")
 
     command("models", cmd_models, "the models shipped with sfmnn: name, network, what each is for, file")
 
@@ -630,6 +731,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--baseline-epochs", type=_positive_int, default=60, help="most epochs of FF/LSTM training (default 60)")
     p.add_argument("--no-modes", dest="modes", action="store_false",
                    help="leave out the mode columns (SFM-NN real, SFM-NN modes@3/@20, CV-S@3/@20)")
+    p.add_argument("--joint", action="store_true",
+                   help="trajnet: beside each SFM-NN column, its joint prediction (every scene's pedestrians together)")
+    p.add_argument("--social", type=Path, help="trajnet --joint: a social branch file (sfmnn train social) for the joint columns' "
+                   "repulsion (default: the shipped one)")
 
     p = command("calibrate", cmd_calibrate, "fit the covariance's walker deviation on ETH/UCY and measure its coverage, leave-one-out")
     p.add_argument("benchmark", choices=["eth-ucy"], help="which benchmark")
@@ -659,6 +764,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=float, default=0.1, help="s between predicted positions (default 0.1)")
     p.add_argument("--goals", help="candidate goals 'x,y;x,y' m (net2: per-goal paths and probabilities)")
     p.add_argument("--walls", help="wall segments as end-point pairs 'x0,y0;x1,y1;...' m (net2)")
+    p.add_argument("--joint", action="store_true", help="predict everyone together: each reacts to the others' predicted paths")
+    p.add_argument("--robot", type=Path, help="the robot's planned path, CSV t,x,y (or frame,x,y) in the input's time base: "
+                   "the pedestrians react to it")
+    p.add_argument("--robot-radius", type=float, default=0.3, help="m, the robot's radius (default 0.3, a pedestrian's)")
+    p.add_argument("--social", type=Path, help="a social branch file (sfmnn train social) for --joint and --robot "
+                   "(default: the shipped one, fitted on ETH/UCY)")
 
     data = sub.add_parser("data", help="get and check the ETH/UCY benchmark files", description="get and check the ETH/UCY benchmark files")
     data_sub = data.add_subparsers(dest="data_command", required=True, parser_class=_Parser)

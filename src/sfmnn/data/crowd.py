@@ -102,6 +102,22 @@ class Crowd:
         return files.save(path, tensors, KIND, VERSION, meta)
 
 
+def crowd_config(crowd: Crowd) -> CrowdConfig:
+    """The CrowdConfig a crowd was simulated with, from its record (DataFileError if it is not one),
+    with the room its neighbour lists ended up with."""
+    c = dict(crowd.config)
+    try:
+        laws = {"anisotropic": None if c.get("anisotropic") is None else AnisotropicRepulsion(**c["anisotropic"]),
+                "body": None if c.get("body") is None else BodyContact(**c["body"]), "wall": WallParams(**c["wall"])}
+        ranges = {k: tuple(c[k]) for k in ("v_d", "tau", "mass", "radius")}
+        plain = {k: c[k] for k in ("peds", "seconds", "seed", "dt", "inner_steps", "goal_radius", "cutoff")}
+        room = {"cell_capacity": int(c.get("cell_capacity_used", c["cell_capacity"])),
+                "max_neighbours": int(c.get("max_neighbours_used", c["max_neighbours"]))}
+        return CrowdConfig(**plain, **ranges, **room, **laws)
+    except (KeyError, TypeError, ValueError) as exc:  # InputError is a ValueError
+        raise DataFileError("crowd", f"its simulation record is incomplete ({exc})") from None
+
+
 def load_crowd(path) -> Crowd:
     """A crowd file written by Crowd.save (checked: kind, version, shapes)."""
     t, meta = files.load(path, KIND, VERSION)
@@ -142,6 +158,27 @@ def draw_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> dict[str, np.ndarray]:
     return {"flow": flow, "start": start, "goal": goal} | draw
 
 
+def record_step(nav: Navigator, plan, p, v, neighbours, v_d, tau, mass, radius, cfg: CrowdConfig, anisotropic):
+    """The walkers' state (p, v) (N, 2) m, m/s one recording step (cfg.dt) later: cfg.inner_steps
+    semi-implicit Euler steps of attraction toward e_d (along plan's paths), walls, the anisotropic
+    repulsion (an AnisotropicRepulsion or RepulsionTerms: sfmnn.learn.social fits it through this very
+    step) and body contact, with the neighbours (N, M) and each one's e_d and direction of motion
+    held for the step."""
+    h = cfg.dt / cfg.inner_steps
+    e_d = desired_direction(nav, p, plan)
+    speed = jnp.sqrt(jnp.sum(v * v, -1, keepdims=True))
+    e = jnp.where(speed > 1e-6, v / jnp.maximum(speed, 1e-6), e_d)  # direction of motion (the others' ellipses, the field of view)
+
+    def inner(state, _):
+        x, u = state
+        a = (attraction_force(u, e_d, v_d, tau, mass) + wall_force(x, u, nav.walls, cfg.wall, radius)) / mass[:, None]
+        a = a + social_acceleration_m_s2(x, u, e, neighbours, mass, radius, anisotropic, cfg.body)
+        return semi_implicit_step(x, u, a, h), None
+
+    (p_next, v_next), _ = jax.lax.scan(inner, (p, v), None, length=cfg.inner_steps)
+    return p_next, v_next
+
+
 @partial(jax.jit, static_argnames=("cfg", "records", "cell_capacity", "max_neighbours"))
 def _integrate(nav: Navigator, state, goal, v_d, tau, mass, radius, *, cfg: CrowdConfig, records: int, cell_capacity: int,
                max_neighbours: int):
@@ -149,23 +186,12 @@ def _integrate(nav: Navigator, state, goal, v_d, tau, mass, radius, *, cfg: Crow
     velocities (records, N, 2) at the start of each step, NaN once gone, whether a cell or a
     neighbour list overflowed (2,))."""
     plan = plan_goal(nav, goal)
-    h = cfg.dt / cfg.inner_steps
 
     def record(carry, _):
         p, v, here, overflow = carry
         q = jnp.where(here[:, None], p, jnp.nan)
         neighbours, full = cell_neighbours(q, cfg.cutoff, cell_capacity, max_neighbours)
-        e_d = desired_direction(nav, p, plan)
-        speed = jnp.sqrt(jnp.sum(v * v, -1, keepdims=True))
-        e = jnp.where(speed > 1e-6, v / jnp.maximum(speed, 1e-6), e_d)  # direction of motion (the others' ellipses, the field of view)
-
-        def inner(state, _):
-            x, u = state
-            a = (attraction_force(u, e_d, v_d, tau, mass) + wall_force(x, u, nav.walls, cfg.wall, radius)) / mass[:, None]
-            a = a + social_acceleration_m_s2(x, u, e, neighbours, mass, radius, cfg.anisotropic, cfg.body)
-            return semi_implicit_step(x, u, a, h), None
-
-        (p_next, v_next), _ = jax.lax.scan(inner, (p, v), None, length=cfg.inner_steps)
+        p_next, v_next = record_step(nav, plan, p, v, neighbours, v_d, tau, mass, radius, cfg, cfg.anisotropic)
         gone = ~here | (jnp.linalg.norm(p - goal, axis=-1) < cfg.goal_radius)
         out = (jnp.where(gone[:, None], jnp.nan, p), jnp.where(gone[:, None], jnp.nan, v))
         keep = gone[:, None]
@@ -209,4 +235,4 @@ def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: C
                  config=record)
 
 
-__all__ = ["Crowd", "CrowdConfig", "draw_crowd", "load_crowd", "simulate_crowd", "simulate_walkers"]
+__all__ = ["Crowd", "CrowdConfig", "crowd_config", "draw_crowd", "load_crowd", "record_step", "simulate_crowd", "simulate_walkers"]

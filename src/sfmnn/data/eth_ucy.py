@@ -213,11 +213,16 @@ def scene_windows(
     return benchmark_windows(tracks, protocol)
 
 
-def pooled_windows(data_dir: str | Path, split: str = "train", protocol: Protocol = "schoeller") -> Windows:
-    """Benchmark windows of every distinct file (by name) of one split across the five scene folders:
-    all five recordings' `split` parts once each (a file sits in the four folds that hold it)."""
+def pooled_files(data_dir: str | Path, split: str = "train") -> list[Path]:
+    """Every distinct file (by name) of one split across the five scene folders, sorted by name: all
+    five recordings' `split` parts once each (a file sits in the four folds that hold it)."""
     files = {path.name: path for scene in SCENES for path in scene_files(data_dir, scene, split)}
-    tracks = [t for name in sorted(files) for t in split_tracks(read_benchmark(files[name]))]
+    return [files[name] for name in sorted(files)]
+
+
+def pooled_windows(data_dir: str | Path, split: str = "train", protocol: Protocol = "schoeller") -> Windows:
+    """Benchmark windows of every `pooled_files` file of one split."""
+    tracks = [t for path in pooled_files(data_dir, split) for t in split_tracks(read_benchmark(path))]
     return benchmark_windows(tracks, protocol)
 
 

@@ -133,12 +133,13 @@ def eth_ucy_to_ndjson(data_dir, scene: str, split: str, path) -> Path:
     """Write one ETH/UCY scene's split as a TrajNet++ file: every benchmark window with a full 12-step
     future (the sgan protocol) a scene of 20 frames (8 observed), its files' rows as tracks, at 2.5 fps
     (the benchmark's 0.4 s per step). Pedestrian ids and frames are offset per file so that the files
-    of one scene (UCY's two) stay apart."""
+    of one scene (UCY's two) stay apart. scene "all": the split's files of all five scenes, each once."""
     from sfmnn.data import eth_ucy
 
     scenes, tracks = [], []
     step = eth_ucy.BENCHMARK_FRAME_STEP
-    for k, file in enumerate(eth_ucy.scene_files(data_dir, scene, split)):
+    paths = eth_ucy.pooled_files(data_dir, split) if scene == "all" else eth_ucy.scene_files(data_dir, scene, split)
+    for k, file in enumerate(paths):
         rows = eth_ucy.read_benchmark(file)
         ped0, frame0 = 1_000_000 * k, 100_000_000 * k
         tracks += [(frame0 + int(f), ped0 + int(p), float(x), float(y)) for f, p, (x, y) in zip(rows.frame, rows.ped, rows.position)]

@@ -23,7 +23,8 @@ from sfmnn.experiments.plots import pyplot
 class Film:
     """What to animate: positions (T, N, 2) m every dt s from t0 (NaN: absent), walls (W, 2, 2) m, goals
     (N, 2) m or None, body radii (N,) m or None (dots), and for a prediction paths ahead (N, K, H, 2) m
-    with probabilities (N, K) drawn from frame 0 on."""
+    with probabilities (N, K) drawn from frame 0 on, and the robot's positions (T, 2) m and radius m
+    (None: no robot)."""
 
     positions: np.ndarray
     dt: float
@@ -34,6 +35,8 @@ class Film:
     ahead_probs: np.ndarray | None = None
     title: str = ""
     t0: float = 0.0  # s, the time of the first frame
+    robot: np.ndarray | None = None
+    robot_radius: float = 0.3
 
 
 def animate(film: Film, out, fps: float = 10.0, every: int = 1, tail_s: float = 2.0) -> Path:
@@ -51,7 +54,8 @@ def animate(film: Film, out, fps: float = 10.0, every: int = 1, tail_s: float = 
     plt = pyplot()
     p = film.positions
     extent = np.concatenate([p[np.isfinite(p).all(-1)].reshape(-1, 2), film.walls.reshape(-1, 2)] +
-                            ([film.ahead[np.isfinite(film.ahead).all(-1)].reshape(-1, 2)] if film.ahead is not None else []))
+                            ([film.ahead[np.isfinite(film.ahead).all(-1)].reshape(-1, 2)] if film.ahead is not None else []) +
+                            ([film.robot] if film.robot is not None else []))
     lo, hi = extent.min(axis=0) - 1.0, extent.max(axis=0) + 1.0
     fig, ax = plt.subplots(figsize=(6, 6 * min(2.0, max(0.4, (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-9)))))
     ax.set_xlim(lo[0], hi[0])
@@ -69,6 +73,12 @@ def animate(film: Film, out, fps: float = 10.0, every: int = 1, tail_s: float = 
     points_per_m = ax.get_window_extent().width / (hi[0] - lo[0]) * 72 / fig.dpi
     size = 8.0 if film.radius is None else (2 * film.radius * points_per_m) ** 2  # bodies to scale (marker area, points^2)
     dots = ax.scatter(np.full(n, np.nan), np.full(n, np.nan), s=size, c=colours, zorder=3)
+    robot = None
+    if film.robot is not None:  # its plan dashed, its body to scale
+        ax.plot(film.robot[:, 0], film.robot[:, 1], ls="--", color="dimgray", lw=1)
+        robot = ax.scatter([np.nan], [np.nan], s=(2 * film.robot_radius * points_per_m) ** 2, marker="s", color="dimgray",
+                           zorder=3, label="robot")
+        ax.legend(loc="upper right", fontsize=8)
     tails = LineCollection([], linewidths=1.5, zorder=2)
     ax.add_collection(tails)
     if film.ahead is not None:  # the predicted paths, fading with time ahead
@@ -96,6 +106,8 @@ def animate(film: Film, out, fps: float = 10.0, every: int = 1, tail_s: float = 
         tails.set_segments(segs)
         tails.set_colors(cols)
         title.set_text(f"{film.title}  t = {film.t0 + t * film.dt:.1f} s".strip())
+        if robot is not None:
+            robot.set_offsets(film.robot[min(t, len(film.robot) - 1)][None])
         return dots, tails, title
 
     anim = FuncAnimation(fig, frame, frames=list(shown), blit=False)
@@ -137,12 +149,15 @@ def prediction_film(data: dict, where: str = "prediction") -> Film:
             for j, alt in enumerate(a):
                 ahead[i, j] = np.asarray(alt["positions"], float).reshape(len(times), 2)
                 probs[i, j] = float(alt["prob"])
+        robot = data.get("robot")
+        robot_path = None if robot is None else np.asarray(robot["positions"], float).reshape(len(times), 2)
+        radius = 0.3 if robot is None else float(robot["radius"])
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{where}: not a prediction file of sfmnn predict ({exc.__class__.__name__}: {exc})") from None
     if len(times) < 2:
         raise InputError(f"{where}: a prediction of fewer than 2 times cannot be animated")
     return Film(pos, float(times[1] - times[0]), np.zeros((0, 2, 2)), ahead=ahead, ahead_probs=probs, title="prediction",
-                t0=float(times[0]))
+                t0=float(times[0]), robot=robot_path, robot_radius=radius)
 
 
 __all__ = ["Film", "animate", "crowd_film", "dataset_film", "prediction_film"]

@@ -125,3 +125,38 @@ def plot_open_loop(model, dataset, runs, path, steps: int | None = None) -> Path
     ax.set_ylabel("y (m)")
     ax.set_title(f"{model.spec.kind} open loop, {steps * dataset.dt:.1f} s from 1 s of observation: predicted (solid), simulated (dashed)", fontsize=9)
     return save_figure(fig, path)
+
+
+def robot_scenario() -> tuple[np.ndarray, np.ndarray]:
+    """The figure's walkers and robot: histories (3, 10, 2) m at 0.1 s (one walking at the robot
+    head-on, one crossing its path from the side, one far off) and the robot's plan (48, 2) m at 0.1 ..
+    4.8 s, along -x at 1 m/s."""
+    t = (np.arange(10) - 9) * 0.1
+    walkers = np.stack([np.stack([-3.0 + 1.2 * t, 0.0 + 0 * t], -1),  # head-on: they meet after about 3 s
+                        np.stack([0.5 + 0 * t, -3.5 + 1.1 * t], -1),  # from the side, on a collision course
+                        np.stack([-4.0 + 0 * t, -4.0 + 1.0 * t], -1)])  # 4 m away all along
+    times = np.arange(1, 49) * 0.1
+    return walkers, np.stack([4.0 - 1.0 * times, 0.15 + 0 * times], -1)
+
+
+def plot_robot_reaction(predictor, path) -> Path:
+    """`robot_scenario` predicted alone (dashed) and with the robot (solid), the robot's plan in grey
+    with its position every second; the pedestrians' positions at the same seconds as dots."""
+    walkers, robot = robot_scenario()
+    alone = predictor.predict(walkers, dt=0.1).positions
+    around = predictor.predict(walkers, dt=0.1, robot=robot).positions
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 5))
+    ax.plot(robot[:, 0], robot[:, 1], color="dimgray", lw=2, label="robot's plan")
+    ax.plot(robot[9::10, 0], robot[9::10, 1], "s", color="dimgray", ms=7)
+    for i, colour in enumerate(("tab:blue", "tab:orange", "tab:green")):
+        ax.plot(walkers[i, :, 0], walkers[i, :, 1], color=colour, lw=3, alpha=0.5)
+        ax.plot(alone[i, :, 0], alone[i, :, 1], "--", color=colour, lw=1, label="alone" if i == 0 else None)
+        ax.plot(around[i, :, 0], around[i, :, 1], color=colour, lw=1.5, label="with the robot" if i == 0 else None)
+        ax.plot(around[i, 9::10, 0], around[i, 9::10, 1], "o", color=colour, ms=4)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="lower left", fontsize=8)
+    ax.set_title("Predicted 4.8 s ahead: markers every second (sfmnn predict --robot)")
+    return save_figure(fig, path)

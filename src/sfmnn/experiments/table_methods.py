@@ -60,14 +60,15 @@ def sfmnn_method(model: Model) -> Method:
     return predict
 
 
-def predictor_method(predictor: Predictor) -> Method:
+def predictor_method(predictor: Predictor, joint: bool = False) -> Method:
     """A Predictor as a benchmark method: the product's own path from observations to positions
     (the state estimate from the whole observation, the input rules, the compiled rollout), read at
-    the benchmark's times."""
+    the benchmark's times; joint: everyone the method is given predicted together (a TrajNet++ scene's
+    primary and neighbours; the ETH/UCY table gives each window alone)."""
 
     def predict(observed, dt, scene):
         times = horizon_times(dt)
-        return predictor.predict(observed, dt=dt, horizon=float(times[-1]), step=dt).positions
+        return predictor.predict(observed, dt=dt, horizon=float(times[-1]), step=dt, joint=joint).positions
 
     return predict
 

@@ -7,11 +7,16 @@ From a window of n = 10 positions and a velocity, repeat for each step: a = forc
 v += a dt, p += v dt (semi-implicit Euler, as the simulator's inner steps), slide the window onto the
 new position. No ground truth is used after the first window. Every rollout in sfmnn, the networks'
 (`rollout`) and the goal estimator's per-mode paths (`sfmnn.predict.goals`), uses `rollout_force`.
+
+`rollout_joint` rolls pedestrians out together (DESIGN 2.10): each one's acceleration is its force
+model's plus the anisotropic repulsion of the others where they are at that step (their predicted
+positions, not their true ones) and of a robot moving along a given path.
 """
 
 import math
 import numbers
 from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -21,6 +26,7 @@ from sfmnn.learn.features import WINDOW, window_features
 from sfmnn.learn.nets import DT, NetSpec, Params, apply
 from sfmnn.world.navigation import GoalPlan, Navigator, desired_direction, plan_goal
 from sfmnn.world.physics import semi_implicit_step
+from sfmnn.world.social import RepulsionTerms, motion_direction, repulsion_from_m_s2, social_components
 
 HORIZON = 48  # steps predicted by default: 4.8 s at DT = 0.1 s
 
@@ -45,13 +51,78 @@ def rollout_force(force, windows, v0, steps: int, dt):
     return jnp.moveaxis(path, 0, -2)
 
 
-def net_force(spec: NetSpec, params: Params, nav: Navigator | None, plan: GoalPlan | None, accel_scale):
+class Interaction(NamedTuple):
+    """What couples the N pedestrians of a joint rollout. Each pedestrian's positions are relative to
+    its own origin; `offset` puts them into one common frame, where the forces between them are taken.
+
+    repulsion: the anisotropic repulsion's numbers (sfmnn.world.social.RepulsionTerms)
+    offset: (N, 2) m, each pedestrian's origin in the common frame
+    moves: (N,) bool; False: stands at its origin all along (an obstacle to the others)
+    neighbours: (N, M) int indices, N for an empty slot, or (N, N) bool, True where column b pushes row a
+        (sfmnn.world.social.social_components); None: the pedestrians do not push each other
+    robot: (S, 4, N): the robot's x, y (m, common frame) and velocity (m/s) at the start of each of the
+        S steps, by each pedestrian's clock (its own last sample + step dt); None: no robot
+    robot_gain: the robot's potential over a pedestrian's (exp((robot radius - pedestrian's) / sigma))
+    """
+
+    repulsion: RepulsionTerms
+    offset: object
+    moves: object
+    neighbours: object = None
+    robot: object = None
+    robot_gain: object = 1.0
+
+
+def interaction_m_s2(inter: Interaction, px, py, vx, vy, robot_k):
+    """The acceleration (a_x, a_y) (N,) m/s^2 each pedestrian gets from the others and the robot, at
+    positions (px, py) in their own frames and velocities (vx, vy) (N,); robot_k (4, N) or None."""
+    qx, qy = px + inter.offset[:, 0], py + inter.offset[:, 1]
+    ex, ey = motion_direction(vx, vy)
+    ax = ay = jnp.zeros_like(px)
+    if inter.neighbours is not None:
+        ax, ay = social_components(qx, qy, vx, vy, ex, ey, inter.neighbours, None, None, inter.repulsion, None)
+    if robot_k is not None:
+        rx, ry = repulsion_from_m_s2(qx, qy, ex, ey, robot_k[0], robot_k[1], robot_k[2], robot_k[3], inter.repulsion,
+                                     inter.robot_gain)
+        ax, ay = ax + rx, ay + ry
+    return ax, ay
+
+
+def rollout_joint(force, inter: Interaction, windows, v0, steps: int, dt):
+    """Positions (N, steps, 2) m at t + dt .. t + steps dt, relative to each window's frame, of N
+    pedestrians rolled out together: rollout_force's step with `interaction_m_s2` added to the force;
+    the pedestrians that do not move keep v = 0 at their window's last sample. force, windows (N, 10,
+    2) m, v0 (N, 2) m/s as in rollout_force (for Net1, `net_force` with the heading `initial_heading`
+    gives: the Predictor's kernel does the same). Pure jax."""
+    moves = inter.moves[:, None]
+
+    def step(carry, robot_k):
+        window, v = carry
+        p = window[:, -1]
+        ax, ay = interaction_m_s2(inter, p[:, 0], p[:, 1], v[:, 0], v[:, 1], robot_k)
+        a = jnp.where(moves, force(window, v) + jnp.stack([ax, ay], -1), 0.0)
+        p, v = semi_implicit_step(p, v, a, dt)
+        return (slide(window, p), v), p
+
+    _, path = jax.lax.scan(step, (windows, jnp.where(moves, v0, 0.0)), inter.robot, length=steps)
+    return jnp.moveaxis(path, 0, -2)
+
+
+def initial_heading(windows):
+    """Net1's e_d at the start of a rollout: the direction (K, 2) of each window's last step (0 if it
+    stands), as the features estimate it."""
+    return window_features(windows).e_d
+
+
+def net_force(spec: NetSpec, params: Params, nav: Navigator | None, plan: GoalPlan | None, accel_scale, heading=None):
     """Net1/Net2 as a force model for rollout_force on windows (K, 10, 2): e_d toward the plan's goals
-    along the navigator's paths (Net2), or Net1's estimate from the last step (plan None); walls from nav."""
+    along the navigator's paths (Net2), or Net1's estimate from the last step (plan None), or, given
+    heading (K, 2), that direction all along (Net1 in a joint rollout: a walker pushed aside keeps the
+    intent it was seen with); walls from nav."""
     walls = None if nav is None else nav.walls
 
     def force(window, v):
-        e_d = None if plan is None else desired_direction(nav, window[:, -1], plan)
+        e_d = heading if plan is None else desired_direction(nav, window[:, -1], plan)
         return apply(spec, params, window_features(window, e_d, walls)) * accel_scale
 
     return force

@@ -13,6 +13,7 @@ import jax.numpy as jnp
 
 from sfmnn.learn.features import STILL, WINDOW
 from sfmnn.learn.nets import NetSpec
+from sfmnn.predict.dynamics import Interaction, interaction_m_s2
 from sfmnn.world.geometry import EPS, wall_components
 from sfmnn.world.navigation import desired_direction
 from sfmnn.world.physics import semi_implicit_step
@@ -34,6 +35,14 @@ def goal_direction(dx, dy):
     """Unit vector along (dx, dy) (R,) m, toward a goal in open space; zero at the goal."""
     norm = jnp.sqrt(dx * dx + dy * dy)
     inv = jnp.where(norm > EPS, 1.0 / jnp.maximum(norm, EPS), 0.0)
+    return dx * inv, dy * inv
+
+
+def last_step_direction(X, Y):
+    """Net1's e_d = dp1 / |dp1| (0 below features.STILL) from a window's lists X, Y of (R,) arrays."""
+    dx, dy = X[-1] - X[-2], Y[-1] - Y[-2]
+    norm, moving = safe_len(dx, dy)
+    inv = jnp.where(moving, 1.0 / jnp.where(moving, norm, 1.0), 0.0)
     return dx * inv, dy * inv
 
 
@@ -68,12 +77,16 @@ def wall_push(spec: NetSpec, params, p, walls):
 
 
 @partial(jax.jit, static_argnames=("spec", "steps", "modes"), compiler_options=COMPILER_OPTIONS)
-def rollout_paths(spec: NetSpec, params, window, goal, off, nav, plan, accel_scale, dt, steps: int, modes: int):
+def rollout_paths(spec: NetSpec, params, window, goal, off, nav, plan, accel_scale, dt, steps: int, modes: int,
+                  inter: Interaction | None = None):
     """Positions (steps, 2, B * modes) (pedestrian-major, then mode) relative to each window's
-    last sample; sfmnn.predict.dynamics.
+    last sample; sfmnn.predict.dynamics (`rollout_joint` with inter).
 
     window (B, 10, 2) m relative; goal (B, K, 2) m relative (modes = K) or None (modes = 1);
     off (B, 2) m: origin in the navigator's frame; nav, plan: Navigator and GoalPlan (B, K) or None.
+    inter: the pedestrians' interaction (dynamics.Interaction over the B pedestrians; its neighbours
+    only with modes = 1, every mode of a pedestrian meets the robot alone), or None: independent.
+    With it, Net1's e_d stays the heading of the window it starts from (dynamics.initial_heading).
     The window is carried as lists of 10 (R,) arrays per axis and its 9 step lengths: each step
     adds one step length instead of recomputing nine, and the loop body fuses into a few loops
     (faster than (10, R) arrays shifted by concatenation, docs/benchmarks.md).
@@ -83,23 +96,31 @@ def rollout_paths(spec: NetSpec, params, window, goal, off, nav, plan, accel_sca
     X, Y = [Xw[i] for i in range(WINDOW)], [Yw[i] for i in range(WINDOW)]
     D = [safe_len(X[i + 1] - X[i], Y[i + 1] - Y[i])[0] for i in range(WINDOW - 1)]
     vx, vy = (X[-1] - X[-2]) / dt, (Y[-1] - Y[-2]) / dt
+    robot = None
+    if inter is not None:
+        if modes > 1:  # every column its own pedestrian to the robot
+            inter = inter._replace(offset=jnp.repeat(inter.offset, modes, axis=0), moves=jnp.repeat(inter.moves, modes))
+            if inter.robot is not None:
+                inter = inter._replace(robot=jnp.repeat(inter.robot, modes, axis=2))
+        vx, vy = jnp.where(inter.moves, vx, 0.0), jnp.where(inter.moves, vy, 0.0)
+        robot = inter.robot
+        hx, hy = last_step_direction(X, Y)  # dynamics.initial_heading
     if goal is not None:
         gx, gy = goal[..., 0].reshape(-1), goal[..., 1].reshape(-1)
     if nav is not None:
         ox, oy = jnp.repeat(off[:, 0], modes), jnp.repeat(off[:, 1], modes)
         flat_plan = jax.tree_util.tree_map(lambda a: a.reshape((a.shape[0] * a.shape[1],) + a.shape[2:]), plan)  # (B, K, M): M may be 0
 
-    def step(carry, _):
+    def step(carry, robot_k):
         X, Y, D, vx, vy = carry
         s, ux, uy = net_terms(params, X, Y, D)
         px0, py0 = X[-1], Y[-1]
         if nav is not None:
             here = jnp.stack([px0 + ox, py0 + oy], axis=-1)
-        if goal is None:  # Net1: e_d = dp1 / |dp1|
-            dx, dy = X[-1] - X[-2], Y[-1] - Y[-2]
-            norm, moving = safe_len(dx, dy)
-            inv = jnp.where(moving, 1.0 / jnp.where(moving, norm, 1.0), 0.0)
-            ex, ey = dx * inv, dy * inv
+        if goal is None and inter is not None:  # Net1 among others: the heading it was seen with
+            ex, ey = hx, hy
+        elif goal is None:  # Net1: e_d = dp1 / |dp1|
+            ex, ey = last_step_direction(X, Y)
         elif nav is None:  # open space: straight at the goal, zero at it
             ex, ey = goal_direction(gx - px0, gy - py0)
         else:
@@ -109,12 +130,16 @@ def rollout_paths(spec: NetSpec, params, window, goal, off, nav, plan, accel_sca
         if spec.kind == "net2" and nav is not None and nav.walls.shape[0]:
             wx, wy = wall_push(spec, params, here, nav.walls)
             ax, ay = ax + wx, ay + wy
-        px, vx = semi_implicit_step(px0, vx, ax * accel_scale, dt)
-        py, vy = semi_implicit_step(py0, vy, ay * accel_scale, dt)
+        ax, ay = ax * accel_scale, ay * accel_scale
+        if inter is not None:
+            ix, iy = interaction_m_s2(inter, px0, py0, vx, vy, robot_k)
+            ax, ay = jnp.where(inter.moves, ax + ix, 0.0), jnp.where(inter.moves, ay + iy, 0.0)
+        px, vx = semi_implicit_step(px0, vx, ax, dt)
+        py, vy = semi_implicit_step(py0, vy, ay, dt)
         d_new = safe_len(px - px0, py - py0)[0]
         return (X[1:] + [px], Y[1:] + [py], D[1:] + [d_new], vx, vy), jnp.stack([px, py])
 
-    _, path = jax.lax.scan(step, (X, Y, D, vx, vy), None, length=steps, unroll=_unroll(steps))
+    _, path = jax.lax.scan(step, (X, Y, D, vx, vy), robot, length=steps, unroll=_unroll(steps))
     return path
 
 

@@ -17,6 +17,10 @@ appearance in the file; shorter histories are padded with NaN at the start (a mi
 the Predictor). A repeated (id, time) pair, a missing column, a wrong number of fields or a value
 that is not a finite number raises DataFileError naming the file and line.
 
+A robot's planned path (`read_robot`, for `sfmnn predict --robot`): CSV with a header `t,x,y` (or
+`frame,x,y`), times in the histories' time base and increasing; `robot_at` reads it at the prediction
+times (linearly; before its first time at its first point, after its last at its last).
+
 Writing (`write_csv`, `write_json`, or `write_prediction` by the file's extension):
 
 - CSV columns `id,k,t,x,y,status,cov_xx,cov_xy,cov_yy` (k = 1 .. H the step, t in s in the input's
@@ -30,6 +34,7 @@ Writing (`write_csv`, `write_json`, or `write_prediction` by the file's extensio
   most probable first; "covariance" null for an "empty" pedestrian), and "ellipses":
   [{"probability", "radius"}, ..]: the ellipse (p - position)' covariance^-1 (p - position) <= radius^2
   holds that probability of the predicted distribution (radius 2 is not 86.5 % here: it is heavy-tailed).
+  A robot-aware prediction also has "robot": {"radius", "positions"}, the path the pedestrians reacted to.
 """
 
 from __future__ import annotations
@@ -164,6 +169,43 @@ def read_eth_ucy(path: str | PathLike, *, frame_seconds: float = FRAME_SECONDS, 
 def read_histories(path: str | PathLike, **options) -> TrackHistories:
     """read_csv for *.csv files, read_eth_ucy otherwise (*.txt and the benchmark's other names)."""
     return (read_csv if Path(path).suffix.lower() == ".csv" else read_eth_ucy)(path, **options)
+
+
+def read_robot(path: str | PathLike, *, frame_seconds: float = FRAME_SECONDS) -> tuple[np.ndarray, np.ndarray]:
+    """A robot's planned path from a CSV file with a header t,x,y or frame,x,y (see the module
+    docstring): (times (R,) s, positions (R, 2) m), times increasing."""
+    path = Path(path)
+    _check_options(frame_seconds, None, None, None)
+    rows = [(n, line) for n, line in enumerate(_text(path).split("\n"), start=1)
+            if line.strip() and not line.lstrip().startswith("#")]
+    if not rows:
+        raise DataFileError(path, "empty file (a header line t,x,y or frame,x,y is required)")
+    head_line, head = rows[0]
+    header = [h.strip().lower() for h in _fields(path, head_line, head)]
+    time_col = [c for c in ("t", "frame") if c in header]
+    if "x" not in header or "y" not in header or len(time_col) != 1:
+        raise DataFileError(path, f"header must have x, y and one time column t or frame (found {clip(','.join(header))!r})",
+                            head_line)
+    col = {name: header.index(name) for name in ("x", "y", time_col[0])}
+    t, xy = [], []
+    for n, text in rows[1:]:
+        fields = _fields(path, n, text)
+        if len(fields) != len(header):
+            raise DataFileError(path, f"expected {len(header)} fields as in the header, found {len(fields)}", n)
+        time = _number(path, n, time_col[0], fields[col[time_col[0]]])
+        time = time if time_col[0] == "t" else time * frame_seconds
+        if t and time <= t[-1]:
+            raise DataFileError(path, f"times must increase, but {time:g} s follows {t[-1]:g} s", n)
+        t.append(time)
+        xy.append([_number(path, n, "x", fields[col["x"]]), _number(path, n, "y", fields[col["y"]])])
+    if not t:
+        raise DataFileError(path, "no data rows after the header")
+    return np.asarray(t), np.asarray(xy)
+
+
+def robot_at(times: np.ndarray, positions: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """The robot's positions (len(at), 2) m at times at (s) from its path (read_robot's answer)."""
+    return np.stack([np.interp(at, times, positions[:, i]) for i in range(2)], -1)
 
 
 COLUMNS = ("id", "t", "frame", "x", "y")  # the column names read_csv knows
@@ -342,6 +384,8 @@ def json_data(pred: Prediction, ids=None) -> dict:
                                  for g in range(paths.shape[1])]
         peds.append(entry)
     out = {"t0": float(pred.t0), "times": [float(v) for v in pred.times], "pedestrians": peds}
+    if pred.robot is not None:
+        out["robot"] = {"radius": float(pred.robot_radius), "positions": np.round(pred.robot, 6).tolist()}
     if pred.motion_noise is not None:
         out["ellipses"] = [{"probability": p, "radius": round(pred.ellipse_radius(p), 6)} for p in ELLIPSES]
     return out
@@ -370,5 +414,6 @@ def write_prediction(path: str | PathLike, pred: Prediction, ids=None) -> Path:
     return (write_json if suffix == ".json" else write_csv)(path, pred, ids)
 
 
-__all__ = ["FRAME_SECONDS", "TrackHistories", "tracks_from_table", "csv_text", "json_data", "json_text", "read_csv", "read_eth_ucy", "read_histories",
+__all__ = ["FRAME_SECONDS", "TrackHistories", "tracks_from_table", "csv_text", "json_data", "json_text", "read_csv", "read_eth_ucy",
+           "read_histories", "read_robot", "robot_at",
            "write_csv", "write_json", "write_prediction"]

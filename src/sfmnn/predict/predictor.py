@@ -78,6 +78,8 @@ from sfmnn.learn.model import Model, load_model
 from sfmnn.learn.modes import BACKTEST, ModeModel, compiled_mode_logits, load_modes, mode_paths
 from sfmnn.learn.modes import DT as MODE_DT
 from sfmnn.learn.modes import KIND as MODES_KIND
+from sfmnn.learn.social import load_social
+from sfmnn.predict.dynamics import Interaction
 from sfmnn.predict.dynamics_kernel import rollout_paths
 from sfmnn.predict.goals import GoalConfig
 from sfmnn.predict.goals_kernel import filter_consts, gpb1
@@ -87,6 +89,7 @@ from sfmnn.predict.state_estimate import TrackingNoise
 from sfmnn.predict.uncertainty import MotionNoise, covariance_components, ellipse_radius
 from sfmnn.world.geometry import check_walls
 from sfmnn.world.navigation import Navigator, build_navigator, plan_goal
+from sfmnn.world.social import AnisotropicRepulsion
 
 MIN_BUCKET = 8  # smallest padded number of pedestrians
 SPLIT = 512  # padded batches at least this big run in two halves side by side (open space; docs/benchmarks.md)
@@ -95,9 +98,12 @@ UNINFORMATIVE = 1e-6  # goal probabilities closer together than this carry no in
 MAX_HORIZON = 60.0  # s: longer horizons are refused (each distinct one compiles a new loop)
 NAV_CACHE = 8  # navigators kept: one per distinct walls array, one per set of nodes goals can use
 PRETRAINED = "pretrained"  # package folder of the shipped models: <name>.safetensors
+SOCIAL = "social/eth-ucy.safetensors"  # the shipped social branch, in PRETRAINED
 MODE_OBS_DT = 0.4  # s between the samples a mode model's filter reads (the ETH/UCY step it was trained on)
 MODE_OBS = 8  # and how many: the benchmark's observation (2.8 s back from the last sample)
 MODE_GRID = round((MODE_OBS - 1) * MODE_OBS_DT / MODE_DT) + 1  # 0.1 s grid steps the mode filter's samples are read from
+PEDESTRIAN_RADIUS = 0.3  # m: a robot of this radius pushes as a pedestrian does (its potential's gain is 1)
+MAX_JOINT = 512  # pedestrians rolled out jointly at most (every pair interacts: (N, N) arrays per step)
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,6 +123,8 @@ class Prediction:
     mode_paths: (N, K, H, 2) m, a mode model's K paths, most probable first (None for networks)
     mode_probs: (N, K), their probabilities, descending, each row summing to 1 (None for networks);
                 uniform for the pedestrians that stand
+    robot:      (H, 2) m, the robot's planned positions the pedestrians reacted to (None: no robot);
+                robot_radius its radius in m
     motion_noise: the sfmnn.predict.uncertainty.MotionNoise of the covariances
     uncertainty: what computes (covariance, goal_covariance, mode_covariance) when one is first read
                 (the Predictor's; None: no covariances)
@@ -141,6 +149,8 @@ class Prediction:
     uncertainty: Callable[[], tuple] | None = field(default=None, repr=False)
     mode_paths: np.ndarray | None = None
     mode_probs: np.ndarray | None = None
+    robot: np.ndarray | None = None
+    robot_radius: float | None = None
 
     @property
     def covariance(self) -> np.ndarray | None:
@@ -212,11 +222,15 @@ class Predictor:
     Net1 Model a Net2 predictor answers with when no goal is preferred (status "goal_unknown"; None:
     the shipped net1, loaded when first needed). motion_noise: sfmnn.predict.uncertainty.MotionNoise,
     a walker's deviation from the path in the covariance (None: the values fitted on ETH/UCY).
+    social: sfmnn.world.social.AnisotropicRepulsion, how pedestrians push each other and react to a
+    robot in `predict(..., joint=True)` or `predict(..., robot=)` (None: the shipped social branch,
+    fitted on ETH/UCY, `default_social`).
     """
 
     def __init__(self, model: Model, *, still_speed: float = 0.2, max_gap: float = 2.0,
                  goal_history: float = 3.2, goal_config=None, tracking_noise: TrackingNoise | None = None,
-                 motion_model: Model | None = None, motion_noise: MotionNoise | None = None):
+                 motion_model: Model | None = None, motion_noise: MotionNoise | None = None,
+                 social: AnisotropicRepulsion | None = None):
         if not isinstance(model, Model | ModeModel):
             _fail(f"Predictor needs a sfmnn.learn.model.Model or a sfmnn.learn.modes.ModeModel, got {type(model).__name__}")
         for name, value in (("still_speed", still_speed), ("max_gap", max_gap), ("goal_history", goal_history)):
@@ -238,6 +252,9 @@ class Predictor:
         if motion_noise is not None and not isinstance(motion_noise, MotionNoise):
             _fail(f"motion_noise must be a sfmnn.predict.uncertainty.MotionNoise, got {type(motion_noise).__name__}")
         self.motion_noise = MotionNoise() if motion_noise is None else motion_noise
+        if social is not None and not isinstance(social, AnisotropicRepulsion):
+            _fail(f"social must be a sfmnn.world.social.AnisotropicRepulsion, got {type(social).__name__}")
+        self._social = social
         if motion_model is not None and not (isinstance(motion_model, Model) and motion_model.spec.kind == "net1"):
             _fail("motion_model must be a net1 sfmnn.learn.model.Model (the prediction when no goal is preferred)")
         if motion_model is not None and float(motion_model.context.get("dt", 0.1)) != self.dt:
@@ -270,6 +287,12 @@ class Predictor:
         return self._motion_predictor
 
     @property
+    def social(self) -> AnisotropicRepulsion:
+        """The law of joint and robot-aware predictions (the shipped one, loaded when first needed,
+        unless one was given)."""
+        return self._social or default_social()
+
+    @property
     def kind(self) -> str:
         """"net1", "net2" or "modes"."""
         return "modes" if isinstance(self.model, ModeModel) else self.spec.kind
@@ -277,7 +300,8 @@ class Predictor:
     # -- prediction -----------------------------------------------------------------------------
 
     def predict(self, positions, *, dt: float | None = None, times=None, walls=None, goals=None,
-                horizon: float = 4.8, step: float = 0.1) -> Prediction:
+                horizon: float = 4.8, step: float = 0.1, joint: bool = False, robot=None,
+                robot_radius: float = PEDESTRIAN_RADIUS) -> Prediction:
         """Predict every pedestrian's positions over the horizon.
 
         positions: (N, T, 2) m, oldest sample first, NaN for a missing sample.
@@ -286,10 +310,16 @@ class Predictor:
         walls: (W, 2, 2) m wall segments (Net2 only). goals: (K, 2) m candidate goals shared by all,
         or (N, K, 2) per pedestrian (Net2 only; required for Net2).
         horizon, step: s; predictions at t0 + step, .., t0 + H step, H = floor(horizon / step).
+        joint: roll everyone out together, each pushed by the others' predicted positions (the
+        `social` law; net1, or net2 with one goal). robot: (H, 2) m, the robot's planned positions at
+        the prediction times (before the first, on the line through its first two; after the last,
+        standing there), robot_radius m: every pedestrian's path reacts to it with the same law.
         Returns a Prediction; see the module docstring for the rules that answer each pedestrian.
         """
         H, steps, every, times_out = self._times(horizon, step)
         times_out = times_out.copy()  # the Prediction's own
+        robot_path = self._check_interaction(joint, robot, robot_radius, H, goals)
+        extra = {} if robot_path is None else {"robot": robot_path, "robot_radius": float(robot_radius)}
         walls = _check_walls(walls)
         if self.kind in ("net1", "modes") and walls is not None:
             _fail(f"{self.kind} predicts from motion alone and has no wall input: pass walls=None or use a net2 model")
@@ -308,13 +338,18 @@ class Predictor:
                               None if g is None else np.zeros((0, k, H, 2)), None if g is None else np.zeros((0, k)),
                               self.motion_noise, lambda: (np.zeros((0, H, 2, 2)), None if g is None else np.zeros((0, k, H, 2, 2)), None),
                               None if self.kind != "modes" else np.zeros((0, self.spec.modes, H, 2)),
-                              None if self.kind != "modes" else np.zeros((0, self.spec.modes)))
+                              None if self.kind != "modes" else np.zeros((0, self.spec.modes)), **extra)
+        if joint and n > MAX_JOINT:
+            _fail(f"joint prediction takes at most {MAX_JOINT} pedestrians, got {n}")
         b = _bucket(n)
         lag_steps = _lag_bucket(hist.lag, hist.status, self.dt)
         if self.kind == "modes":
             return self._predict_modes(hist, b, steps + lag_steps, H, step, every, times_out)
         scene, goal = (None, None) if g is None else self._frame(hist, g, walls, b)
-        launched = self._launch(hist, goal, scene, b, steps + lag_steps)
+        inter = None
+        if joint or robot_path is not None:
+            inter = self._interaction(hist, b, joint, robot_path, float(robot_radius), times_out, steps + lag_steps)
+        launched = self._launch(hist, goal, scene, b, steps + lag_steps, inter)
         mu = None if g is None else self._goal_probabilities(hist, goal, b, scene)
         m = 1 if g is None else g.shape[1]
         flat = self._positions(_result(launched), hist, m, H, step, every)  # (H, 2, N * M)
@@ -322,7 +357,7 @@ class Predictor:
         noise = self.motion_noise  # as it is now: the covariances are computed when first read
         if g is None:
             return Prediction(flat.transpose(2, 0, 1), times_out, hist.t0, status, motion_noise=noise,
-                              uncertainty=lambda: (_covariance(flat, hist, times_out, noise), None, None))
+                              uncertainty=lambda: (_covariance(flat, hist, times_out, noise), None, None), **extra)
         probs = np.array(_result(mu), dtype=np.float64).T[:n]
         uniform = (hist.status >= STILL_) | ~np.isfinite(probs).all(axis=1)
         probs[uniform] = 1.0 / m
@@ -331,13 +366,13 @@ class Predictor:
         paths = flat.reshape(H, 2, n, m).transpose(2, 3, 0, 1)  # (N, M, H, 2), a view
         unknown = (hist.status < STILL_) & (np.ptp(probs, axis=1) < UNINFORMATIVE)
         if unknown.any():  # no goal preferred: the motion model's path, not the path of whichever goal came first
-            alone = self._motion._launch(hist, None, None, b, steps + lag_steps)
+            alone = self._motion._launch(hist, None, None, b, steps + lag_steps, inter)
             best[:, :, unknown] = self._positions(_result(alone), hist, 1, H, step, every)[:, :, unknown]
             status = status.astype(f"<U{len(GOAL_UNKNOWN)}")
             status[unknown] = GOAL_UNKNOWN
         return Prediction(best.transpose(2, 0, 1), times_out, hist.t0, status, paths, probs, noise,
                           lambda: (_covariance(best, hist, times_out, noise), _covariance(flat, hist, times_out, noise, m).reshape(n, m, H, 2, 2),
-                                   None))
+                                   None), **extra)
 
     def _predict_modes(self, hist: PreparedHistories, b: int, steps: int, H: int, step: float, every: int,
                        times_out: np.ndarray) -> Prediction:
@@ -384,6 +419,11 @@ class Predictor:
         pos = np.concatenate([k * 1.0, k * 0.5], axis=-1).repeat(max(n, 1), 0)
         gs = None if goals == 0 else np.stack([np.linspace(5, 6, goals), np.full(goals, 5.0)], -1)
         self.predict(pos, dt=dt, walls=walls, goals=gs, horizon=horizon, step=step)
+
+    def prediction_times(self, horizon: float = 4.8, step: float = 0.1) -> np.ndarray:
+        """The times (H,) s after t0 that `predict` answers for horizon and step (a robot's plan is
+        given at these; InputError for a horizon or step it would refuse)."""
+        return self._times(horizon, step)[3].copy()
 
     # -- internals ------------------------------------------------------------------------------
 
@@ -453,12 +493,15 @@ class Predictor:
         window[: hist.origin.shape[0]] = hist.window
         return window
 
-    def _launch(self, hist: PreparedHistories, goal, scene, b: int, steps: int):
+    def _launch(self, hist: PreparedHistories, goal, scene, b: int, steps: int, inter: Interaction | None = None):
         """Dispatch the rollout of the padded batch; returns the (not yet finished) answer (`_result`
         gives it: (steps, 2, B * M) m relative to each pedestrian's last position). goal, scene:
-        `_frame`'s answer (None, None: Net1)."""
+        `_frame`'s answer (None, None: Net1); inter: `_interaction`'s (None: independent)."""
         n = hist.origin.shape[0]
         window = self._padded_window(hist, b)
+        if scene is None and inter is not None:
+            k = 1 if goal is None else goal.shape[1]
+            return rollout_paths(self.spec, self._params, window, goal, None, None, None, self._scale, self._dt, steps, k, inter)
         if scene is None:  # open space: every pedestrian's columns are independent, halves may run side by side
             k = 1 if goal is None else goal.shape[1]
             return _halves(lambda sl: rollout_paths(self.spec, self._params, window[sl], None if goal is None else goal[sl],
@@ -467,7 +510,57 @@ class Predictor:
         o, nav, plan = scene
         off = np.zeros((b, 2), np.float32)
         off[:n] = hist.origin - o
-        return rollout_paths(self.spec, self._params, window, goal, off, nav, plan, self._scale, self._dt, steps, k)
+        return rollout_paths(self.spec, self._params, window, goal, off, nav, plan, self._scale, self._dt, steps, k, inter)
+
+    def _check_interaction(self, joint, robot, robot_radius, H: int, goals) -> np.ndarray | None:
+        """The robot's path (H, 2) float64 m (None: no robot), after checking joint, robot and
+        robot_radius (InputError naming what is wrong)."""
+        if not isinstance(joint, bool | np.bool_):
+            _fail(f"joint must be True or False, got {joint!r}")
+        if (joint or robot is not None) and self.kind == "modes":
+            _fail("mode models predict each pedestrian alone: joint and robot need a net1 or net2 model")
+        if joint and goals is not None and np.shape(goals)[-2:-1] != (1,):
+            _fail("joint prediction needs one path per pedestrian: pass one goal per pedestrian, or use net1")
+        if not (isinstance(robot_radius, numbers.Real) and math.isfinite(robot_radius) and robot_radius >= 0):
+            _fail(f"robot_radius must be a finite number >= 0 m, got {robot_radius!r}")
+        if robot is None:
+            return None
+        try:
+            path = np.asarray(robot, dtype=np.float64)
+        except (TypeError, ValueError):
+            _fail("robot must be numbers: the robot's planned positions (H, 2) in m")
+        if path.shape != (H, 2):
+            _fail(f"robot must be the robot's planned positions at the {H} prediction times, shape ({H}, 2) in m; got {path.shape}")
+        if not np.isfinite(path).all():
+            _fail("robot positions must be finite")
+        return path
+
+    def _interaction(self, hist: PreparedHistories, b: int, joint: bool, robot: np.ndarray | None, robot_radius: float,
+                     times: np.ndarray, steps: int) -> Interaction:
+        """The rollout's dynamics.Interaction for the padded batch of b: the common frame centred on
+        the pedestrians seen (float32 offsets stay precise for coordinates of any size), the standing
+        ones fixed, everyone else a neighbour when joint, the robot's path read at each pedestrian's
+        steps (its last sample + k dt, k = 0 .. steps - 1)."""
+        n = hist.origin.shape[0]
+        seen = hist.status != STATUS.index("empty")
+        centre = hist.origin[seen].mean(axis=0) if seen.any() else np.zeros(2)
+        offset = np.zeros((b, 2), np.float32)
+        offset[:n] = hist.origin - centre
+        moves = np.zeros(b, bool)
+        moves[:n] = hist.status < STILL_
+        neighbours = None
+        if joint:  # every pair: the (B, B) matrix of who pushes whom
+            present = np.zeros(b, bool)
+            present[:n] = seen
+            neighbours = present[None, :] & ~np.eye(b, dtype=bool)
+        track = None
+        if robot is not None:
+            lag = np.zeros(b)
+            lag[:n] = hist.lag
+            track = _robot_track(robot - centre, times, np.arange(steps)[:, None] * self.dt - lag[None])
+        law = self.social
+        gain = math.exp((robot_radius - PEDESTRIAN_RADIUS) / law.sigma)
+        return Interaction(law.terms(), offset, moves, neighbours, track, np.float32(gain))
 
     def _filter_observations(self, hist: PreparedHistories, b: int, scene):
         """What the GPB1 filter runs over: each pedestrian's resampled history (the grid, NaN = not
@@ -531,6 +624,19 @@ class Predictor:
                 self._navs.popitem(last=False)
         self._navs.move_to_end(key)
         return *self._navs[key], plan._replace(via=plan.via[..., keep])
+
+
+def _robot_track(path: np.ndarray, times: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """The robot's x, y (m) and velocity (m/s), (S, 4, B) float32, at times at (S, B) s after t0, from
+    its positions path (H, 2) m at times (H,) s: piecewise linear, extended back to (and before) t0
+    along its first segment (standing if H = 1), standing at its last position after the last time."""
+    first = (path[1] - path[0]) / (times[1] - times[0]) if len(path) > 1 else np.zeros(2)
+    knots_t = np.concatenate([[0.0], times])
+    knots_p = np.concatenate([path[:1] - first * times[0], path])  # (H + 1, 2): where it is at t0
+    slope = np.concatenate([np.diff(knots_p, axis=0) / np.diff(knots_t)[:, None], np.zeros((1, 2))])  # (H + 1, 2)
+    seg = np.clip(np.searchsorted(knots_t, at, side="right") - 1, 0, len(times))  # (S, B); the last: after the end
+    pos = knots_p[seg] + slope[seg] * (at - knots_t[seg])[..., None]  # (S, B, 2)
+    return np.concatenate([pos, slope[seg]], axis=-1).transpose(0, 2, 1).astype(np.float32)
 
 
 def _covariance(flat: np.ndarray, hist: PreparedHistories, times: np.ndarray, noise: MotionNoise, m: int = 1) -> np.ndarray:
@@ -628,6 +734,22 @@ def _read_out(rel: np.ndarray, lag: np.ndarray, dt: float, step: float, H: int) 
     return a + w * (b - a)
 
 
+def social_path() -> Path:
+    """Where the shipped social branch's file is (it may be absent from an installation)."""
+    return Path(str(resources.files("sfmnn") / PRETRAINED / SOCIAL))
+
+
+@functools.cache
+def default_social() -> AnisotropicRepulsion:
+    """The shipped social branch's law (sfmnn/pretrained/social/eth-ucy.safetensors: fitted on all five
+    ETH/UCY scenes, docs/predictor.md)."""
+    path = social_path()
+    if not path.is_file():
+        _fail(f"this installation ships no social branch ({SOCIAL} in sfmnn's {PRETRAINED} folder): give one "
+              "(Predictor(..., social=law), sfmnn predict --social FILE)")
+    return load_social(path).law
+
+
 def pretrained_names() -> list[str]:
     """Names of the models shipped in sfmnn/pretrained (each <name>.safetensors)."""
     try:
@@ -649,4 +771,5 @@ def pretrained_path(name: str) -> Path:
 STATUSES = STATUS + (GOAL_UNKNOWN,)  # every status a Prediction can carry
 _STATUS_NAMES = np.asarray(STATUS)  # status code -> name
 
-__all__ = ["GOAL_UNKNOWN", "Prediction", "Predictor", "STATUS", "STATUSES", "load_any", "pretrained_names", "pretrained_path"]
+__all__ = ["GOAL_UNKNOWN", "Prediction", "Predictor", "STATUS", "STATUSES", "default_social", "load_any", "pretrained_names",
+           "pretrained_path", "social_path"]

@@ -24,6 +24,7 @@ convention): the neighbour list decides who interacts, these functions only what
 """
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
@@ -32,6 +33,17 @@ from sfmnn.world.physics import contact_law
 
 EPS = 1e-9  # m: below this a length counts as zero
 B_MIN = 1e-4  # m: the ellipse's semi-minor axis is kept above this (b is 0 on the segment between the foci)
+
+
+class RepulsionTerms(NamedTuple):
+    """The anisotropic repulsion's numbers as arrays (a pytree, so they may be traced: learned, as in
+    sfmnn.learn.social). Build them with `AnisotropicRepulsion.terms()` or from a learned branch."""
+
+    V0: object  # m^2/s^2
+    sigma: object  # m
+    dt_s: object  # s
+    cos_phi: object  # cosine of the field of view's half-angle
+    c: object  # weight outside the field of view
 
 
 @dataclass(frozen=True)
@@ -49,6 +61,10 @@ class AnisotropicRepulsion:
         if not (self.V0 >= 0 and self.sigma > 0 and self.dt_s >= 0 and 0 <= self.phi_deg <= 180 and 0 <= self.c <= 1):
             raise ValueError(f"anisotropic repulsion needs V0 >= 0, sigma > 0, dt_s >= 0, 0 <= phi_deg <= 180 and "
                              f"0 <= c <= 1, got {self}")
+
+    def terms(self) -> RepulsionTerms:
+        """The same law as arrays-or-numbers for the force functions."""
+        return RepulsionTerms(self.V0, self.sigma, self.dt_s, float(np.cos(np.radians(self.phi_deg))), self.c)
 
 
 @dataclass(frozen=True)
@@ -88,25 +104,41 @@ def anisotropic_potential_m2_s2(r, s, law: AnisotropicRepulsion):
     return law.V0 * jnp.exp(-ellipse_semi_minor_m(r, s) / law.sigma)
 
 
-def _anisotropic(rx, ry, sx, sy, ex, ey, law: AnisotropicRepulsion):
+def _terms(law: AnisotropicRepulsion | RepulsionTerms | None) -> RepulsionTerms | None:
+    """law as RepulsionTerms; None for no law or a dataclass law of zero strength (exactly no term)."""
+    if isinstance(law, AnisotropicRepulsion):
+        return law.terms() if law.V0 else None
+    return law
+
+
+def motion_direction(vx, vy):
+    """Unit direction of motion (ex, ey) of velocities (vx, vy) (...) m/s; 0 when standing (below
+    1e-6 m/s), which the field of view reads as seeing all round."""
+    speed = jnp.sqrt(vx * vx + vy * vy)
+    inv = jnp.where(speed > 1e-6, 1.0 / jnp.maximum(speed, 1e-6), 0.0)
+    return vx * inv, vy * inv
+
+
+def _anisotropic(rx, ry, sx, sy, ex, ey, law: RepulsionTerms):
     """`anisotropic_repulsion_m_s2` by components: (f_x, f_y)."""
     b, nr, nq, qx, qy = _ellipse(rx, ry, sx, sy)
     scale = law.V0 * jnp.exp(-b / law.sigma) / law.sigma * (nr + nq) / (4 * b)  # V / sigma * S / (4 b)
     ahead = -(ex * rx + ey * ry)  # e_a . (p_b - p_a)
-    seen = (ahead >= nr * np.cos(np.radians(law.phi_deg))) | (ex * ex + ey * ey < 0.5)
+    seen = (ahead >= nr * law.cos_phi) | (ex * ex + ey * ey < 0.5)
     scale = jnp.where(seen, scale, law.c * scale)
     return scale * (rx / nr + qx / nq), scale * (ry / nr + qy / nq)
 
 
-def anisotropic_repulsion_m_s2(r, s, e_a, law: AnisotropicRepulsion):
+def anisotropic_repulsion_m_s2(r, s, e_a, law: AnisotropicRepulsion | RepulsionTerms):
     """Acceleration (..., 2) m/s^2 of pedestrian a away from b: -grad_r V, in closed form, times the
     field-of-view weight. r = p_a - p_b and s = v_b dt_s e_b (..., 2) m; e_a (..., 2) a's direction (unit,
     or 0: sees all around).
 
     grad_r b = S (r / |r| + (r - s) / |r - s|) / (4 b), S = |r| + |r - s|, from (2b)^2 = S^2 - |s|^2."""
-    if not law.V0:
+    terms = _terms(law)
+    if terms is None:
         return jnp.zeros_like(r)
-    return jnp.stack(_anisotropic(r[..., 0], r[..., 1], s[..., 0], s[..., 1], e_a[..., 0], e_a[..., 1], law), -1)
+    return jnp.stack(_anisotropic(r[..., 0], r[..., 1], s[..., 0], s[..., 1], e_a[..., 0], e_a[..., 1], terms), -1)
 
 
 def _body(rx, ry, dvx, dvy, radii_m, law: BodyContact):
@@ -132,26 +164,58 @@ def all_neighbours(n: int) -> np.ndarray:
     return (np.stack(rows) if rows else np.zeros((0, 0))).reshape(n, max(n - 1, 0)).astype(np.int32)
 
 
-def social_acceleration_m_s2(p, v, e, neighbours, mass_kg, radius_m, anisotropic: AnisotropicRepulsion | None,
+def social_acceleration_m_s2(p, v, e, neighbours, mass_kg, radius_m, anisotropic: AnisotropicRepulsion | RepulsionTerms | None,
                              body: BodyContact | None):
     """Every pedestrian's acceleration (N, 2) m/s^2 from its neighbours: the anisotropic repulsion plus
     body contact over its mass. p, v (N, 2) m, m/s; e (N, 2) directions of motion (unit or 0);
-    neighbours (N, M) int indices, N for an empty slot; mass_kg, radius_m (N,). None switches a law off."""
-    n = p.shape[0]
-    mask = neighbours < n
-    j = jnp.where(mask, neighbours, 0)
-    (px, py), (vx, vy), (ex, ey) = ((a[:, 0], a[:, 1]) for a in (p, v, e))
-    rx, ry = px[:, None] - px[j], py[:, None] - py[j]  # (N, M) each
-    fx = fy = jnp.zeros(neighbours.shape, p.dtype)
-    if anisotropic is not None and anisotropic.V0:
-        step = jnp.sqrt(vx * vx + vy * vy) * anisotropic.dt_s  # each one's step ahead, m
-        ax, ay = _anisotropic(rx, ry, (step * ex)[j], (step * ey)[j], ex[:, None], ey[:, None], anisotropic)
+    neighbours (N, M) int indices, N for an empty slot (or social_components' (N, N) bool matrix);
+    mass_kg, radius_m (N,). None switches a law off."""
+    ax, ay = social_components(p[:, 0], p[:, 1], v[:, 0], v[:, 1], e[:, 0], e[:, 1], neighbours, mass_kg, radius_m,
+                               anisotropic, body)
+    return jnp.stack([ax, ay], -1)
+
+
+def social_components(px, py, vx, vy, ex, ey, neighbours, mass_kg, radius_m,
+                      anisotropic: AnisotropicRepulsion | RepulsionTerms | None, body: BodyContact | None):
+    """`social_acceleration_m_s2` by components: (a_x, a_y) (N,) m/s^2 from positions, velocities and
+    directions given as (N,) vectors per axis (the form the compiled rollouts carry). neighbours: (N, M)
+    int indices (N: an empty slot), or an (N, N) bool matrix, True where column b pushes row a (every
+    pair at once: no gathers, faster up to a few hundred pedestrians)."""
+    n = px.shape[0]
+    if neighbours.dtype == jnp.bool_:
+        mask = neighbours
+
+        def other(x):
+            return x[None, :]
+    else:
+        mask = neighbours < n
+        j = jnp.where(mask, neighbours, 0)
+
+        def other(x):
+            return x[j]
+    rx, ry = px[:, None] - other(px), py[:, None] - other(py)  # (N, M) each
+    fx = fy = jnp.zeros(mask.shape, px.dtype)
+    terms = _terms(anisotropic)
+    if terms is not None:
+        step = jnp.sqrt(vx * vx + vy * vy) * terms.dt_s  # each one's step ahead, m
+        ax, ay = _anisotropic(rx, ry, other(step * ex), other(step * ey), ex[:, None], ey[:, None], terms)
         fx, fy = fx + ax, fy + ay
     if body is not None:
-        bx, by = _body(rx, ry, vx[j] - vx[:, None], vy[j] - vy[:, None], radius_m[:, None] + radius_m[j], body)
+        bx, by = _body(rx, ry, other(vx) - vx[:, None], other(vy) - vy[:, None], radius_m[:, None] + other(radius_m), body)
         fx, fy = fx + bx / mass_kg[:, None], fy + by / mass_kg[:, None]
-    return jnp.stack([jnp.sum(jnp.where(mask, fx, 0.0), axis=1), jnp.sum(jnp.where(mask, fy, 0.0), axis=1)], -1)
+    return jnp.sum(jnp.where(mask, fx, 0.0), axis=1), jnp.sum(jnp.where(mask, fy, 0.0), axis=1)
 
 
-__all__ = ["AnisotropicRepulsion", "BodyContact", "all_neighbours", "anisotropic_potential_m2_s2", "anisotropic_repulsion_m_s2",
-           "body_contact_n", "ellipse_semi_minor_m", "social_acceleration_m_s2"]
+def repulsion_from_m_s2(px, py, ex, ey, ox, oy, ovx, ovy, law: RepulsionTerms, gain=1.0):
+    """The anisotropic repulsion (a_x, a_y) (...) m/s^2 of pedestrians at (px, py) moving along (ex,
+    ey) from one other agent at (ox, oy) with velocity (ovx, ovy) (broadcast against them), its
+    potential multiplied by gain (a larger body: exp(extra radius / sigma), as if its ellipse were that
+    much larger). The robot of `Predictor.predict(..., robot=)` pushes this way."""
+    step = jnp.sqrt(ovx * ovx + ovy * ovy) * law.dt_s
+    sx, sy = motion_direction(ovx, ovy)
+    return _anisotropic(px - ox, py - oy, step * sx, step * sy, ex, ey, law._replace(V0=law.V0 * gain))
+
+
+__all__ = ["AnisotropicRepulsion", "BodyContact", "RepulsionTerms", "all_neighbours", "anisotropic_potential_m2_s2",
+           "anisotropic_repulsion_m_s2", "body_contact_n", "ellipse_semi_minor_m", "motion_direction", "repulsion_from_m_s2",
+           "social_acceleration_m_s2", "social_components"]

@@ -1,0 +1,241 @@
+"""Pedestrians predicted together and around a robot (issue 15): the compiled rollout with an
+interaction equals the reference `dynamics.rollout_joint`, and the Predictor's joint and robot-aware
+predictions do what the social force says (step aside, keep apart, ignore what is far)."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from sfmnn import Predictor
+from sfmnn.errors import InputError
+from sfmnn.learn.nets import NetSpec
+from sfmnn.predict import dynamics_kernel as kernel
+from sfmnn.predict.dynamics import Interaction, initial_heading, net_force, rollout_joint
+from sfmnn.world.navigation import build_navigator, plan_goal
+from sfmnn.world.social import AnisotropicRepulsion, all_neighbours
+from tests.test_dynamics_kernel import random_params, random_windows
+
+DT = 0.1
+STEPS = 24
+
+
+def robot_track(steps, n, seed=1):
+    """A robot crossing the pedestrians' area: (steps, 4, n), the same for everyone."""
+    t = np.arange(steps) * DT
+    x, y = -2.0 + 0.8 * t, 0.5 + 0.0 * t
+    track = np.stack([x, y, np.full(steps, 0.8), np.zeros(steps)], -1)[:, :, None]
+    return np.repeat(track, n, axis=2).astype(np.float32)
+
+
+@pytest.mark.parametrize("case", ["net1 joint", "net1 joint robot", "net2 open robot"])
+def test_the_compiled_joint_rollout_equals_the_reference(case):
+    n = 8
+    w = random_windows(n)
+    kind = case.split()[0]
+    spec, params = NetSpec(kind), random_params(kind)
+    rel = w - w[:, -1:]  # the kernel works relative to each last sample, the reference in the common frame
+    moves = np.ones(n, bool)
+    moves[3] = False  # one stands: an obstacle
+    law = AnisotropicRepulsion(V0=1.5, sigma=0.4).terms()
+    joint = "joint" in case
+    robot = robot_track(STEPS, n) if "robot" in case else None
+    # indices in one case, the Predictor's (N, N) matrix in the other
+    neighbours = None if not joint else jnp.asarray(all_neighbours(n) if robot is None else ~np.eye(n, dtype=bool))
+    inter_k = Interaction(law, jnp.asarray(w[:, -1]), jnp.asarray(moves), neighbours, robot, jnp.float32(1.7))
+    scale, dt = jnp.float32(1.0), jnp.float32(DT)
+    if kind == "net1":
+        got = kernel.rollout_paths(spec, params, rel, None, None, None, None, scale, dt, STEPS, 1, inter_k)
+        inter_r = inter_k._replace(offset=jnp.zeros((n, 2)))
+        v0 = (w[:, -1] - w[:, -2]) / DT
+        heading = initial_heading(jnp.asarray(w))
+        ref = rollout_joint(net_force(spec, params, None, None, scale, heading), inter_r, jnp.asarray(w), jnp.asarray(v0), STEPS, dt)
+    else:  # two goals each: every (pedestrian, goal) column meets the robot alone
+        goal = np.array([[4.0, 1.0], [-3.0, 0.5]], np.float32)
+        rel_goal = np.broadcast_to(goal, (n, 2, 2)) - w[:, -1:]
+        got = kernel.rollout_paths(spec, params, rel, jnp.asarray(rel_goal), None, None, None, scale, dt, STEPS, 2, inter_k)
+        nav = build_navigator(np.zeros((0, 2, 2)))
+        ww = np.repeat(w, 2, axis=0)  # pedestrian-major, then goal
+        plan = plan_goal(nav, jnp.asarray(np.tile(goal, (n, 1))))
+        inter_r = Interaction(law, jnp.zeros((2 * n, 2)), jnp.asarray(np.repeat(moves, 2)), None, np.repeat(robot, 2, axis=2),
+                              jnp.float32(1.7))
+        v0 = (ww[:, -1] - ww[:, -2]) / DT
+        ref = rollout_joint(net_force(spec, params, nav, plan, scale), inter_r, jnp.asarray(ww), jnp.asarray(v0), STEPS, dt)
+    got = np.asarray(got).transpose(2, 0, 1)  # (R, steps, 2)
+    ref = np.asarray(ref) - np.repeat(w[:, -1:], got.shape[0] // n, 0)
+    np.testing.assert_allclose(got, ref, atol=2e-4)
+    assert np.abs(got[3 * got.shape[0] // n]).max() == 0.0  # the standing one stays where it is
+
+
+def walking(x0, y0, vx, vy, samples=10):
+    """A walker's history (samples, 2) m at 0.1 s, at constant velocity, ending at (x0, y0)."""
+    t = (np.arange(samples) - samples + 1) * DT
+    return np.stack([x0 + vx * t, y0 + vy * t], -1)
+
+
+@pytest.fixture(scope="module")
+def net1():
+    return Predictor.from_pretrained("net1", social=AnisotropicRepulsion())  # socialforce's law: the tests are of the physics
+
+
+def test_a_walker_heading_at_the_robot_s_path_bends_away_and_ignores_a_far_robot(net1):
+    walker = walking(-2.0, 0.0, 1.2, 0.0)[None]
+    robot = np.tile([[1.0, 0.15]], (48, 1))  # standing on the walker's line, a little to its left
+    alone = net1.predict(walker, dt=DT).positions[0]
+    near = net1.predict(walker, dt=DT, robot=robot).positions[0]
+    far = net1.predict(walker, dt=DT, robot=robot + [0.0, 40.0]).positions[0]  # its push underflows to exactly 0
+    assert np.abs(alone[:, 1]).max() < 1e-6  # straight on without the robot
+    assert near[-1, 1] < -0.3  # steps to its right, away from the robot
+    assert np.linalg.norm(near - [1.0, 0.15], axis=-1).min() > np.linalg.norm(alone - [1.0, 0.15], axis=-1).min() + 0.2
+    np.testing.assert_allclose(far, alone, atol=1e-3)  # up to the heading (e_d kept from the start, see below)
+
+
+def test_a_larger_robot_pushes_harder(net1):
+    walker = walking(-2.0, 0.0, 1.2, 0.0)[None]
+    robot = np.tile([[1.0, 0.15]], (48, 1))
+    small = net1.predict(walker, dt=DT, robot=robot, robot_radius=0.3).positions[0]
+    large = net1.predict(walker, dt=DT, robot=robot, robot_radius=0.6).positions[0]
+    d = [np.linalg.norm(p - [1.0, 0.15], axis=-1).min() for p in (small, large)]
+    assert d[1] > d[0] + 0.05
+
+
+def test_a_robot_crossing_later_changes_nothing_before_it_comes(net1):
+    walker = walking(0.0, 0.0, 1.0, 0.0)[None]
+    t = np.arange(1, 49) * DT
+    robot = np.stack([3.0 + 0 * t, -30.0 + 10.0 * t], -1)  # far below, arrives near the walker's line at 3 s
+    alone = net1.predict(walker, dt=DT).positions[0]
+    met = net1.predict(walker, dt=DT, robot=robot).positions[0]
+    np.testing.assert_allclose(met[:10], alone[:10], atol=1e-6)  # the first second: the robot is 20 m away or more
+    assert np.abs(met[-1] - alone[-1]).max() > 0.05  # and it has reacted by the end
+
+
+def test_two_walkers_head_on_keep_apart_when_predicted_jointly(net1):
+    two = np.stack([walking(-3.0, 0.05, 1.2, 0.0), walking(3.0, -0.05, -1.2, 0.0)])
+    apart = net1.predict(two, dt=DT).positions
+    joint = net1.predict(two, dt=DT, joint=True).positions
+    gap = [np.linalg.norm(p[0] - p[1], axis=-1).min() for p in (apart, joint)]
+    assert gap[0] < 0.2 < 0.3 < gap[1]
+    assert joint[0, -1, 1] > 0.05 > -0.05 > joint[1, -1, 1]  # each moved further to the side it was already on
+
+
+def test_joint_prediction_of_walkers_far_apart_is_the_independent_one(net1):
+    crowd = np.stack([walking(0.0, 0.0, 1.0, 0.2), walking(60.0, 0.0, -1.0, 0.1), walking(0.0, 70.0, 0.3, 1.1)])
+    # up to the heading: jointly, e_d stays the one seen at the start, alone it is each step's (the
+    # same for these straight walks, up to rounding)
+    np.testing.assert_allclose(net1.predict(crowd, dt=DT, joint=True).positions, net1.predict(crowd, dt=DT).positions, atol=1e-3)
+
+
+def test_a_standing_pedestrian_is_an_obstacle_and_stays_put(net1):
+    walker = walking(-2.0, 0.0, 1.2, 0.0)
+    standing = np.tile([1.0, 0.15], (10, 1))
+    both = net1.predict(np.stack([walker, standing]), dt=DT, joint=True)
+    assert list(both.status) == ["ok", "still"]
+    np.testing.assert_array_equal(both.positions[1], np.tile([1.0, 0.15], (48, 1)))
+    assert both.positions[0, -1, 1] < -0.3
+
+
+def test_joint_prediction_does_not_depend_on_where_the_origin_is(net1):
+    two = np.stack([walking(-3.0, 0.05, 1.2, 0.0), walking(3.0, -0.05, -1.2, 0.0)])
+    here = net1.predict(two, dt=DT, joint=True).positions
+    there = net1.predict(two + 1e6, dt=DT, joint=True).positions - 1e6
+    np.testing.assert_allclose(there, here, atol=1e-4)
+
+
+def test_joint_with_no_repulsion_is_the_independent_prediction():
+    p = Predictor.from_pretrained("net1", social=AnisotropicRepulsion(V0=0.0))
+    two = np.stack([walking(-3.0, 0.05, 1.2, 0.0), walking(3.0, -0.05, -1.2, 0.0)])
+    np.testing.assert_array_equal(p.predict(two, dt=DT, joint=True).positions, p.predict(two, dt=DT).positions)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"robot": np.zeros((10, 2))}, "robot must be the robot's planned positions at the 48 prediction times"),
+    ({"robot": np.full((48, 2), np.nan)}, "robot positions must be finite"),
+    ({"robot": "a"}, "robot must be numbers"),
+    ({"robot": np.zeros((48, 2)), "robot_radius": -1.0}, "robot_radius must be a finite number >= 0"),
+    ({"joint": "yes"}, "joint must be True or False"),
+])
+def test_bad_robot_or_joint_arguments_are_refused(net1, kwargs, message):
+    with pytest.raises(InputError, match=message):
+        net1.predict(walking(0.0, 0.0, 1.0, 0.0)[None], dt=DT, **kwargs)
+
+
+def test_mode_models_and_several_goals_refuse_joint_prediction():
+    with pytest.raises(InputError, match="mode models predict each pedestrian alone"):
+        Predictor.from_pretrained("modes-3").predict(walking(0.0, 0.0, 1.0, 0.0)[None], dt=DT, joint=True)
+    with pytest.raises(InputError, match="one path per pedestrian"):
+        Predictor.from_pretrained("net2").predict(walking(0.0, 0.0, 1.0, 0.0)[None], dt=DT, joint=True,
+                                                  goals=[[5.0, 0.0], [0.0, 5.0]])
+
+
+# -- the command line ---------------------------------------------------------------------------
+
+
+def run(capsys, *argv):
+    from sfmnn.cli import main
+
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_sfmnn_predict_with_a_robot_plan_and_jointly_is_the_library_s_answer(tmp_path, capsys):
+    import json
+
+    from sfmnn.predict.predictions_io import read_histories, read_robot, robot_at
+
+    tracks = tmp_path / "tracks.csv"
+    rows = [f"a,{t:.1f},{-3.0 + 1.2 * t:.3f},0.0" for t in np.arange(10) * 0.1]
+    rows += [f"b,{t:.1f},{3.0 - 1.2 * t:.3f},0.1" for t in np.arange(10) * 0.1]
+    tracks.write_text("id,t,x,y\n" + "\n".join(rows) + "\n")
+    plan = tmp_path / "plan.csv"
+    plan.write_text("t,x,y\n0.9,0.0,0.5\n5.7,0.0,-0.5\n")  # standing in the way, drifting across
+    code, _, err = run(capsys, "predict", "--input", tracks, "--out", tmp_path / "p.json", "--robot", plan, "--joint",
+                       "--robot-radius", "0.4")
+    assert code == 0, err
+    got = json.loads((tmp_path / "p.json").read_text())
+    h = read_histories(tracks)
+    predictor = Predictor.from_pretrained("net1")
+    t0 = predictor.histories(h.positions, times=h.times).t0
+    robot = robot_at(*read_robot(plan), t0 + predictor.prediction_times())
+    want = predictor.predict(h.positions, times=h.times, joint=True, robot=robot, robot_radius=0.4)
+    np.testing.assert_allclose([p["positions"] for p in got["pedestrians"]], want.positions, atol=1e-5)
+    assert got["robot"]["radius"] == 0.4 and np.allclose(got["robot"]["positions"], robot, atol=1e-6)
+    np.testing.assert_allclose(robot[0], [0.0, 0.5 - 0.1 / 4.8])  # the plan read at t0 + 0.1 s
+
+
+@pytest.mark.parametrize("plan, message", [
+    ("t,x,y\n1.0,0,0\n0.5,1,1\n", "plan.csv:3: times must increase"),
+    ("x,y\n0,0\n", "plan.csv:1: header must have x, y and one time column"),
+    ("t,x,y\n1.0,0,nan\n", "plan.csv:2: y must be finite"),
+    ("t,x,y\n", "plan.csv: no data rows"),
+])
+def test_a_bad_robot_plan_is_refused_in_one_line(tmp_path, capsys, plan, message):
+    tracks = tmp_path / "tracks.csv"
+    tracks.write_text("id,t,x,y\n" + "\n".join(f"a,{0.1 * k:.1f},{0.1 * k:.2f},0" for k in range(10)) + "\n")
+    (tmp_path / "plan.csv").write_text(plan)
+    code, _, err = run(capsys, "predict", "--input", tracks, "--out", tmp_path / "p.json", "--robot", tmp_path / "plan.csv")
+    assert code == 1 and message in err and err.count("\n") == 1
+    assert not (tmp_path / "p.json").exists()
+
+
+def test_sfmnn_train_social_recovers_a_crowd_s_law_and_refuses_unclear_input(tmp_path, capsys):
+    import json
+
+    from sfmnn.data.crowd import CrowdConfig, simulate_crowd
+    from sfmnn.learn.social import load_social
+    from sfmnn.world.crowds import make_layout
+
+    crowd = simulate_crowd(make_layout("corridor"), CrowdConfig(peds=30, seconds=2.0, seed=1)).save(tmp_path / "crowd.safetensors")
+    code, out, err = run(capsys, "train", "social", "--data", crowd, "--epochs", "150", "--out", tmp_path / "s.safetensors", "--json")
+    assert code == 0, err
+    law = load_social(tmp_path / "s.safetensors").law
+    assert law.V0 == pytest.approx(2.1, rel=0.05) and law.sigma == pytest.approx(0.3, rel=0.05)
+    assert json.loads(out)["law"]["V0"] == pytest.approx(law.V0)
+    code, _, err = run(capsys, "train", "social", "--data", crowd, "--data-dir", tmp_path, "--out", tmp_path / "t.safetensors")
+    assert code == 1 and "--data FILE" in err and err.count("\n") == 1
+
+
+def test_the_joint_flags_belong_to_trajnet(tmp_path, capsys):
+    code, _, err = run(capsys, "evaluate", "eth-ucy", "--data-dir", tmp_path, "--joint")
+    assert code == 1 and "for sfmnn evaluate trajnet" in err
+    code, _, err = run(capsys, "evaluate", "trajnet", "--data", tmp_path, "--social", tmp_path / "s.safetensors")
+    assert code == 1 and "pass --joint" in err
