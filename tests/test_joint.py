@@ -150,7 +150,8 @@ def test_joint_with_no_repulsion_is_the_independent_prediction():
     ({"robot": np.zeros((10, 2))}, "robot must be the robot's planned positions at the 48 prediction times"),
     ({"robot": np.full((48, 2), np.nan)}, "robot positions must be finite"),
     ({"robot": "a"}, "robot must be numbers"),
-    ({"robot": np.zeros((48, 2)), "robot_radius": -1.0}, "robot_radius must be a finite number >= 0"),
+    ({"robot": np.zeros((48, 2)), "robot_radius": -1.0}, "robot_radius must be a number from 0 to 3 m"),
+    ({"robot": np.zeros((48, 2)), "robot_radius": 100.0}, "robot_radius must be a number from 0 to 3 m"),
     ({"joint": "yes"}, "joint must be True or False"),
 ])
 def test_bad_robot_or_joint_arguments_are_refused(net1, kwargs, message):
@@ -158,12 +159,11 @@ def test_bad_robot_or_joint_arguments_are_refused(net1, kwargs, message):
         net1.predict(walking(0.0, 0.0, 1.0, 0.0)[None], dt=DT, **kwargs)
 
 
-def test_mode_models_and_several_goals_refuse_joint_prediction():
+def test_mode_models_and_net2_refuse_joint_prediction():
     with pytest.raises(InputError, match="mode models predict each pedestrian alone"):
         Predictor.from_pretrained("modes-3").predict(walking(0.0, 0.0, 1.0, 0.0)[None], dt=DT, joint=True)
-    with pytest.raises(InputError, match="one path per pedestrian"):
-        Predictor.from_pretrained("net2").predict(walking(0.0, 0.0, 1.0, 0.0)[None], dt=DT, joint=True,
-                                                  goals=[[5.0, 0.0], [0.0, 5.0]])
+    with pytest.raises(InputError, match="joint prediction takes a net1 model"):
+        Predictor.from_pretrained("net2").predict(walking(0.0, 0.0, 1.0, 0.0)[None], dt=DT, joint=True, goals=[[5.0, 0.0]])
 
 
 # -- the command line ---------------------------------------------------------------------------
@@ -239,3 +239,41 @@ def test_the_joint_flags_belong_to_trajnet(tmp_path, capsys):
     assert code == 1 and "for sfmnn evaluate trajnet" in err
     code, _, err = run(capsys, "evaluate", "trajnet", "--data", tmp_path, "--social", tmp_path / "s.safetensors")
     assert code == 1 and "pass --joint" in err
+
+
+def test_a_standing_robot_of_a_pedestrian_s_radius_is_a_standing_pedestrian(net1):
+    walker = walking(-2.0, 0.0, 1.2, 0.0)
+    there = np.array([1.0, 0.15])
+    with_pedestrian = net1.predict(np.stack([walker, np.tile(there, (10, 1))]), dt=DT, joint=True).positions[0]
+    with_robot = net1.predict(walker[None], dt=DT, joint=True, robot=np.tile(there, (48, 1)), robot_radius=0.3).positions[0]
+    np.testing.assert_allclose(with_robot, with_pedestrian, atol=1e-5)
+
+
+def test_the_robot_s_plan_is_read_on_each_pedestrian_s_clock():
+    from sfmnn.predict.predictor import _robot_track
+
+    times = np.arange(1, 5) * 0.5  # the plan at 0.5 .. 2 s: x = 1 m/s * t + 2, y = 3
+    plan = np.stack([2.0 + times, np.full(4, 3.0)], -1)
+    at = np.array([[0.0, -0.3], [0.2, -0.1], [1.0, 0.7], [2.5, 2.2]])  # (S, B): two clocks, one 0.3 s late
+    track = _robot_track(plan, times, at)  # (S, 4, B)
+    want_x = 2.0 + np.minimum(at, 2.0)  # on the line before the first time (back to t0 and before), standing after the last
+    np.testing.assert_allclose(track[:, 0], want_x, atol=1e-6)
+    np.testing.assert_allclose(track[:, 1], 3.0)
+    np.testing.assert_allclose(track[:, 2], np.where(at < 2.0, 1.0, 0.0), atol=1e-6)  # its velocity, 0 once arrived
+
+
+def test_a_pedestrian_seen_long_before_t0_is_left_out_of_the_others_rollout(net1):
+    a = walking(-2.0, 0.0, 1.2, 0.0, samples=20)
+    b = np.full((20, 2), np.nan)
+    b[:10] = walking(1.0, 0.1, -1.2, 0.0)  # head-on, right in front of a, but last seen 1 s before t0
+    both = net1.predict(np.stack([a, b]), dt=DT, joint=True)
+    alone = net1.predict(a[None], dt=DT, joint=True)
+    assert both.status[1] == "ok"
+    np.testing.assert_allclose(both.positions[0], alone.positions[0], atol=1e-9)  # (read off another way with a late one)
+
+
+def test_two_tracks_at_one_point_stay_finite_and_near(net1):
+    twice = np.stack([walking(0.0, 0.0, 1.2, 0.0), walking(0.0, 0.0, 1.2, 0.0)])  # a tracker's duplicate
+    joint = net1.predict(twice, dt=DT, joint=True).positions
+    alone = net1.predict(twice, dt=DT).positions
+    assert np.isfinite(joint).all() and np.abs(joint - alone).max() < 5.0  # the push is cut at 20 m/s^2

@@ -16,9 +16,9 @@ from sfmnn.predict.predictor import default_social, social_path
 from sfmnn.world.social import AnisotropicRepulsion
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "eth_ucy"
-pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason="needs ../shared/data/eth_ucy")
 
 
+@pytest.mark.skipif(not DATA.is_dir(), reason="needs ../shared/data/eth_ucy")
 def test_the_fit_s_loss_is_the_error_of_the_predictor_s_joint_prediction(tmp_path):
     files = read_trajnet(eth_ucy_to_ndjson(DATA, "zara1", "test", tmp_path / "z.ndjson"))
     files = {k: v[100:160] for k, v in files.items()}  # scenes with neighbours

@@ -203,6 +203,8 @@ def cmd_train_social(args) -> None:
         raise InputError(f"--overlap must be a finite number >= 0, got {args.overlap}")
     if not 0 < args.phi <= 180:
         raise InputError(f"--phi must be a field of view's half-angle in (0, 180] degrees, got {args.phi}")
+    if args.resume:
+        raise InputError("train social keeps no checkpoint to resume (its fit takes minutes): run it again")
     if args.init is not None and args.data is not None:
         raise InputError("--init starts the fit on ETH/UCY (--data-dir); a crowd's fit starts from a fixed law")
     if args.init is not None:
@@ -225,6 +227,8 @@ def cmd_train_social(args) -> None:
 
         data_dir = resolve_data_dir(args.data_dir)
         predictor = Predictor.from_file(_model_file(args.model))
+        if predictor.kind != "net1":
+            raise InputError(f"--model for train social: a net1 model (the walkers' own motion), got a {predictor.kind} model")
         train = eth_ucy_samples(data_dir, args.fold, "train", predictor, every=args.every)  # all read before training
         val = eth_ucy_samples(data_dir, args.fold, "val", predictor)
         say = None if args.quiet or args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))

@@ -25,7 +25,7 @@ import numpy as np
 import optax
 
 from sfmnn.data.trajnet import TrajnetScene, eth_ucy_to_ndjson, read_trajnet
-from sfmnn.errors import InputError
+from sfmnn.errors import InputError, SfmnnError
 from sfmnn.experiments.trajnet import PERSON_RADIUS, PRED_LENGTH, check_scenes
 from sfmnn.learn.social import init_params, terms
 from sfmnn.predict.dynamics import Interaction, initial_heading, net_force, rollout_joint
@@ -141,6 +141,9 @@ def fit_real(train: JointSamples, val: JointSamples, predictor: Predictor, *,
              learning_rate: float = 0.03, seed: int = 0, log=None) -> tuple[dict, dict]:
     """The branch fitted on train, the epoch with the lowest val loss kept: (params, record of the
     losses per epoch and seconds)."""
+    if len(train) == 0 or len(val) == 0:
+        raise InputError("fitting the social branch needs training and validation scenes")
+    batch = min(batch, len(train))  # at least one step per epoch
     opt = optax.adam(learning_rate)
     params = {k: jnp.asarray(v) for k, v in init_params(init).items()}
     state = opt.init(params)
@@ -176,6 +179,9 @@ def fit_real(train: JointSamples, val: JointSamples, predictor: Predictor, *,
             best = (v, {k: np.float32(x) for k, x in params.items()})
         if log:
             log(f"epoch {epoch + 1}: train {losses['train'][-1]:.4f}, val {v:.4f}")
+        if not np.isfinite([v, losses["train"][-1]]).all():
+            raise SfmnnError(f"the social branch's fit diverged in epoch {epoch + 1} (a loss is not finite): "
+                             "try a smaller --overlap or another start (--init)")
     return best[1], {"losses": losses, "seconds": time.perf_counter() - start, "overlap": overlap}
 
 

@@ -84,8 +84,8 @@ def load_social(path) -> SocialModel:
     if set(tensors) != expected:
         raise DataFileError(path, f"tensors {sorted(set(tensors) ^ expected)} are not a social branch's {', '.join(NAMES)}")
     params = {k: np.float32(files.require(path, tensors, f"params/{k}", (1,), np.float32)[0]) for k in NAMES}
-    if not all(np.isfinite(v) for v in params.values()):
-        raise DataFileError(path, "social branch parameters must be finite")
+    if not all(np.isfinite(v) for v in params.values()) or not all(abs(float(params[k])) < 80 for k in NAMES[:4]):
+        raise DataFileError(path, "social branch parameters must be finite (and their logarithms below 80)")
     if not 1e-3 <= math.exp(float(params["log_sigma"])) <= 100.0:
         raise DataFileError(path, "social branch range sigma must be between 1 mm and 100 m")
     if not 0.0 <= float(params["phi_deg"]) <= 180.0:

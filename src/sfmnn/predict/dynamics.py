@@ -73,9 +73,13 @@ class Interaction(NamedTuple):
     robot_gain: object = 1.0
 
 
+MAX_PUSH = 20.0  # m/s^2: the interaction's acceleration is cut to this (two tracks at one point push without bound)
+
+
 def interaction_m_s2(inter: Interaction, px, py, vx, vy, robot_k):
     """The acceleration (a_x, a_y) (N,) m/s^2 each pedestrian gets from the others and the robot, at
-    positions (px, py) in their own frames and velocities (vx, vy) (N,); robot_k (4, N) or None."""
+    positions (px, py) in their own frames and velocities (vx, vy) (N,); robot_k (4, N) or None. Its
+    length is cut to MAX_PUSH, about twice what a walker can brake with."""
     qx, qy = px + inter.offset[:, 0], py + inter.offset[:, 1]
     ex, ey = motion_direction(vx, vy)
     ax = ay = jnp.zeros_like(px)
@@ -85,7 +89,10 @@ def interaction_m_s2(inter: Interaction, px, py, vx, vy, robot_k):
         rx, ry = repulsion_from_m_s2(qx, qy, ex, ey, robot_k[0], robot_k[1], robot_k[2], robot_k[3], inter.repulsion,
                                      inter.robot_gain)
         ax, ay = ax + rx, ay + ry
-    return ax, ay
+    size2 = ax * ax + ay * ay
+    big = size2 > MAX_PUSH * MAX_PUSH
+    cut = jnp.where(big, MAX_PUSH / jnp.sqrt(jnp.where(big, size2, 1.0)), 1.0)  # no sqrt at 0: finite gradients
+    return ax * cut, ay * cut
 
 
 def rollout_joint(force, inter: Interaction, windows, v0, steps: int, dt):

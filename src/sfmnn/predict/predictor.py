@@ -104,6 +104,9 @@ MODE_OBS = 8  # and how many: the benchmark's observation (2.8 s back from the l
 MODE_GRID = round((MODE_OBS - 1) * MODE_OBS_DT / MODE_DT) + 1  # 0.1 s grid steps the mode filter's samples are read from
 PEDESTRIAN_RADIUS = 0.3  # m: a robot of this radius pushes as a pedestrian does (its potential's gain is 1)
 MAX_JOINT = 512  # pedestrians rolled out jointly at most (every pair interacts: (N, N) arrays per step)
+MAX_JOINT_LAG = 0.25  # s: a pedestrian last seen longer before t0 than this is rolled out without the others
+MAX_ROBOT_RADIUS = 3.0  # m
+MAX_LOG_GAIN = 60.0  # the robot's potential at most exp(60) a pedestrian's (float32 stays finite)
 
 
 @dataclass(frozen=True, eq=False)
@@ -409,16 +412,17 @@ class Predictor:
         return prepare(positions, dt, times, self.dt, grid_len, self.max_gap, self.still_speed, self.tracking_noise)
 
     def warmup(self, n: int, *, goals: int = 0, walls=None, horizon: float = 4.8, step: float = 0.1,
-               history: int = 10, dt: float | None = None) -> None:
+               history: int = 10, dt: float | None = None, joint: bool = False, robot: bool = False) -> None:
         """Compile the bucket of n pedestrians (with `goals` candidate goals, the given walls, the
-        horizon and step, and `history` samples at dt) so that the first real call is fast. One
-        pedestrian has a bucket of its own (1; 2 to 8 share 8): a loop that may see one pedestrian
-        alone warms up n = 1 too."""
+        horizon and step, `history` samples at dt, jointly, with a robot) so that the first real call
+        is fast. One pedestrian has a bucket of its own (1; 2 to 8 share 8): a loop that may see one
+        pedestrian alone warms up n = 1 too."""
         dt = self.dt if dt is None else dt
         k = np.arange(history)[None, :, None] * dt
         pos = np.concatenate([k * 1.0, k * 0.5], axis=-1).repeat(max(n, 1), 0)
         gs = None if goals == 0 else np.stack([np.linspace(5, 6, goals), np.full(goals, 5.0)], -1)
-        self.predict(pos, dt=dt, walls=walls, goals=gs, horizon=horizon, step=step)
+        plan = None if not robot else np.zeros((len(self.prediction_times(horizon, step)), 2)) + 100.0
+        self.predict(pos, dt=dt, walls=walls, goals=gs, horizon=horizon, step=step, joint=joint, robot=plan)
 
     def prediction_times(self, horizon: float = 4.8, step: float = 0.1) -> np.ndarray:
         """The times (H,) s after t0 that `predict` answers for horizon and step (a robot's plan is
@@ -519,10 +523,10 @@ class Predictor:
             _fail(f"joint must be True or False, got {joint!r}")
         if (joint or robot is not None) and self.kind == "modes":
             _fail("mode models predict each pedestrian alone: joint and robot need a net1 or net2 model")
-        if joint and goals is not None and np.shape(goals)[-2:-1] != (1,):
-            _fail("joint prediction needs one path per pedestrian: pass one goal per pedestrian, or use net1")
-        if not (isinstance(robot_radius, numbers.Real) and math.isfinite(robot_radius) and robot_radius >= 0):
-            _fail(f"robot_radius must be a finite number >= 0 m, got {robot_radius!r}")
+        if joint and self.kind != "net1":
+            _fail(f"joint prediction takes a net1 model (one path per pedestrian); {self.kind} reacts to a robot only")
+        if not (isinstance(robot_radius, numbers.Real) and math.isfinite(robot_radius) and 0 <= robot_radius <= MAX_ROBOT_RADIUS):
+            _fail(f"robot_radius must be a number from 0 to {MAX_ROBOT_RADIUS:g} m, got {robot_radius!r}")
         if robot is None:
             return None
         try:
@@ -539,8 +543,9 @@ class Predictor:
                      times: np.ndarray, steps: int) -> Interaction:
         """The rollout's dynamics.Interaction for the padded batch of b: the common frame centred on
         the pedestrians seen (float32 offsets stay precise for coordinates of any size), the standing
-        ones fixed, everyone else a neighbour when joint, the robot's path read at each pedestrian's
-        steps (its last sample + k dt, k = 0 .. steps - 1)."""
+        ones fixed, everyone else seen within MAX_JOINT_LAG of t0 a neighbour when joint (pairs meet at
+        equal rollout steps), the robot's path read at each pedestrian's steps (its last sample + k dt,
+        k = 0 .. steps - 1)."""
         n = hist.origin.shape[0]
         seen = hist.status != STATUS.index("empty")
         centre = hist.origin[seen].mean(axis=0) if seen.any() else np.zeros(2)
@@ -551,7 +556,7 @@ class Predictor:
         neighbours = None
         if joint:  # every pair: the (B, B) matrix of who pushes whom
             present = np.zeros(b, bool)
-            present[:n] = seen
+            present[:n] = seen & (hist.lag <= MAX_JOINT_LAG)  # the others' rollouts keep another clock
             neighbours = present[None, :] & ~np.eye(b, dtype=bool)
         track = None
         if robot is not None:
@@ -559,7 +564,7 @@ class Predictor:
             lag[:n] = hist.lag
             track = _robot_track(robot - centre, times, np.arange(steps)[:, None] * self.dt - lag[None])
         law = self.social
-        gain = math.exp((robot_radius - PEDESTRIAN_RADIUS) / law.sigma)
+        gain = 1.0 if robot is None else math.exp(min((robot_radius - PEDESTRIAN_RADIUS) / law.sigma, MAX_LOG_GAIN))
         return Interaction(law.terms(), offset, moves, neighbours, track, np.float32(gain))
 
     def _filter_observations(self, hist: PreparedHistories, b: int, scene):
