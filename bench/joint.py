@@ -19,16 +19,16 @@ import platform
 import sys
 import tempfile
 import time
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from sfmnn.data.eth_ucy import SCENES
 from sfmnn.data.trajnet import eth_ucy_to_ndjson, read_trajnet
-from sfmnn.experiments.social_fit import eth_ucy_samples, fit_real
+from sfmnn.experiments.social_fit import START, eth_ucy_samples, fit_real
 from sfmnn.experiments.table_methods import predictor_method
 from sfmnn.experiments.trajnet import evaluate_trajnet
 from sfmnn.learn.social import readout
 from sfmnn.predict.predictor import Predictor
-from sfmnn.world.social import AnisotropicRepulsion
 
 
 def main(argv=None) -> int:
@@ -47,7 +47,7 @@ def main(argv=None) -> int:
         start = time.perf_counter()
         train = eth_ucy_samples(args.data_dir, fold, "train", net1, every=args.every)
         val = eth_ucy_samples(args.data_dir, fold, "val", net1)
-        init = AnisotropicRepulsion(V0=1.0, sigma=0.15, c=0.01, phi_deg=args.phi)
+        init = replace(START, phi_deg=args.phi)
         params, _ = fit_real(train, val, net1, init=init, overlap=args.overlap, epochs=args.epochs)
         law = readout(params)
         fitted = time.perf_counter() - start
@@ -55,7 +55,7 @@ def main(argv=None) -> int:
             files = read_trajnet(eth_ucy_to_ndjson(args.data_dir, fold, "test", Path(tmp) / f"{fold}.ndjson"))
         methods = {"alone": predictor_method(net1), "joint": predictor_method(Predictor(net1.model, social=law), joint=True)}
         result = evaluate_trajnet(files, methods)["overall"]
-        rows[fold] = {"law": {k: getattr(law, k) for k in ("V0", "sigma", "dt_s", "phi_deg", "c")}, "fit_s": fitted,
+        rows[fold] = {"law": asdict(law), "fit_s": fitted,
                       "train_scenes": len(train), "val_scenes": len(val)} | result
         a, j = result["alone"], result["joint"]
         print(f"{fold}: alone {a['ade']:.4f} / {a['col_i']:.2f} %, joint {j['ade']:.4f} / {j['col_i']:.2f} % ({a['n']} scenes; "

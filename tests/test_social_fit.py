@@ -26,7 +26,7 @@ def test_the_fit_s_loss_is_the_error_of_the_predictor_s_joint_prediction(tmp_pat
     predictor = Predictor.from_pretrained("net1", social=law)
     samples = joint_samples(files, predictor)
     params = {k: jnp.asarray(v) for k, v in init_params(law).items()}
-    fit, _, count = (np.asarray(a) for a in sample_losses(params, predictor, samples, 0.0))
+    fit, _, count = (np.asarray(a) for a in sample_losses(params, predictor, samples))
     want = []
     for scene, observed, columns, dt in check_scenes(files)["z.ndjson"]:
         assert len(columns) <= 16  # all of them in the sample: the same crowd as the Predictor's

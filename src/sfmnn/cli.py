@@ -1,6 +1,7 @@
 """The `sfmnn` command. Every subcommand takes --json (one JSON object on stdout) and --quiet (no bar)."""
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -190,11 +191,8 @@ def cmd_train_modes(args) -> None:
 
 
 def cmd_train_social(args) -> None:
-    from dataclasses import replace
-
     from sfmnn.files import check_writable
     from sfmnn.learn.social import SocialModel, load_social, readout, save_social
-    from sfmnn.world.social import AnisotropicRepulsion
 
     if (args.data is not None and args.data_dir is not None) or (args.data is None and args.data_dir is None
                                                                   and not os.environ.get("SFMNN_DATA_DIR")):
@@ -207,22 +205,21 @@ def cmd_train_social(args) -> None:
         raise InputError("train social keeps no checkpoint to resume (its fit takes minutes): run it again")
     if args.init is not None and args.data is not None:
         raise InputError("--init starts the fit on ETH/UCY (--data-dir); a crowd's fit starts from a fixed law")
-    if args.init is not None:
-        load_social(args.init)  # checked before anything is read
+    start_law = None if args.init is None else load_social(args.init).law  # checked before anything is read
     check_writable(args.out)
     start = time.perf_counter()
     if args.data is not None:  # a simulated crowd: its own law is recovered
         from sfmnn.data.crowd import load_crowd
+        from sfmnn.learn.train_social import START as CROWD_START
         from sfmnn.learn.train_social import fit_crowd
 
         crowd = load_crowd(args.data)
-        params, history = fit_crowd(crowd, steps=args.epochs or 300, init=AnisotropicRepulsion(V0=1.0, sigma=0.5, dt_s=0.2, c=0.8,
-                                                                                              phi_deg=args.phi))
+        params, history = fit_crowd(crowd, steps=args.epochs or 300, init=dataclasses.replace(CROWD_START, phi_deg=args.phi))
         model = SocialModel(params, {"steps": args.epochs or 300, "loss": "velocity one record later"},
                             {"crowd": str(args.data), "layout": crowd.layout.name}, {"loss_first": history[0], "loss_last": history[-1]})
     else:
         from sfmnn.data.download import resolve_data_dir
-        from sfmnn.experiments.social_fit import eth_ucy_samples, fit_real
+        from sfmnn.experiments.social_fit import START, eth_ucy_samples, fit_real
         from sfmnn.predict.predictor import Predictor
 
         data_dir = resolve_data_dir(args.data_dir)
@@ -232,9 +229,7 @@ def cmd_train_social(args) -> None:
         train = eth_ucy_samples(data_dir, args.fold, "train", predictor, every=args.every)  # all read before training
         val = eth_ucy_samples(data_dir, args.fold, "val", predictor)
         say = None if args.quiet or args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
-        init = AnisotropicRepulsion(V0=1.0, sigma=0.15, c=0.01, phi_deg=args.phi)
-        if args.init is not None:  # e.g. the law recovered from a crowd: its numbers, this field of view
-            init = replace(load_social(args.init).law, phi_deg=args.phi)
+        init = dataclasses.replace(start_law or START, phi_deg=args.phi)  # --init: e.g. a crowd's law; its numbers, this field of view
         epochs = args.epochs or 3
         params, record = fit_real(train, val, predictor, init=init, overlap=args.overlap, epochs=epochs, seed=args.seed, log=say)
         model = SocialModel(params, {"epochs": epochs, "overlap": args.overlap, "seed": args.seed, "model": args.model,
@@ -242,7 +237,7 @@ def cmd_train_social(args) -> None:
                             {"data": "eth_ucy", "fold": args.fold, "train": len(train), "val": len(val)}, record["losses"])
     save_social(args.out, model)
     law = readout(params)
-    summary = {"path": str(args.out), "law": {k: getattr(law, k) for k in ("V0", "sigma", "dt_s", "phi_deg", "c")},
+    summary = {"path": str(args.out), "law": dataclasses.asdict(law),
                "seconds": time.perf_counter() - start}
     _emit(args, summary, f"wrote {args.out}: V0 {law.V0:.3g} m^2/s^2, sigma {law.sigma:.3g} m, dt_s {law.dt_s:.3g} s, "
                          f"field of view {law.phi_deg:g} deg (weight {law.c:.3g} behind), {summary['seconds']:.1f} s")
@@ -355,8 +350,7 @@ def cmd_inspect(args) -> None:
 
         model = load_social(path)
         law = model.law
-        values = {k: getattr(law, k) for k in ("V0", "sigma", "dt_s", "phi_deg", "c")}
-        _emit(args, {"kind": "social", "law": values, "training": model.training, "trained_on": model.trained_on},
+        _emit(args, {"kind": "social", "law": dataclasses.asdict(law), "training": model.training, "trained_on": model.trained_on},
               f"{path.name}: the pedestrians' anisotropic repulsion (sfmnn.learn.social): strength V0 {law.V0:.3g} m^2/s^2, "
               f"range sigma {law.sigma:.3g} m, the other's step taken {law.dt_s:.3g} s ahead, field of view "
               f"{law.phi_deg:g} deg (weight {law.c:.3g} outside it)")
@@ -427,8 +421,7 @@ def _evaluate_trajnet(args) -> None:
         raise InputError(f"{', '.join(foreign)}: for sfmnn evaluate eth-ucy, not trajnet")
     if args.social is not None and not args.joint:
         raise InputError("--social is the law of the joint columns: pass --joint with it")
-    if args.social is not None:
-        load_social(args.social)  # checked before anything is read or trained
+    law = None if args.social is None else load_social(args.social).law  # checked before anything is read or trained
     files = read_trajnet(args.data)  # read and check every file and scene before training anything
     check_scenes(files)
     if args.out:
@@ -444,7 +437,6 @@ def _evaluate_trajnet(args) -> None:
     cfg = TableConfig(learned=() if args.learned == "none" else ("synthetic",), fit=FitConfig(epochs=args.baseline_epochs))
     methods = table_methods(None, models, cfg, cache=args.cache or (args.out / "models" if args.out else None), log=say)
     if args.joint:  # beside each Predictor column, the same network predicting every scene's pedestrians together
-        law = None if args.social is None else load_social(args.social).law
         methods |= {f"{name} joint": predictor_method(Predictor(p.model, social=law), joint=True)
                     for name, p in models.items() if isinstance(p, Predictor)}
     if args.modes:

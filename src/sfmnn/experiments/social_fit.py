@@ -35,6 +35,7 @@ from sfmnn.world.social import AnisotropicRepulsion
 
 MAX_AGENTS = 16  # agents per sample: the primary and its nearest neighbours
 HORIZON_STEPS = 48  # 0.1 s steps rolled out: 4.8 s, read every 4 (0.4 s)
+START = AnisotropicRepulsion(V0=1.0, sigma=0.15, c=0.01, phi_deg=45.0)  # where a fit on real walkers starts (docs/predictor.md)
 
 
 FIELDS = ("windows", "offset", "moves", "present", "truth", "scored")
@@ -104,7 +105,7 @@ def eth_ucy_samples(data_dir, fold: str, split: str, predictor: Predictor, every
         return joint_samples({name: scenes[::every] for name, scenes in read_trajnet(path).items()}, predictor)
 
 
-def sample_losses(social_params, predictor: Predictor, batch: JointSamples, overlap: float):
+def sample_losses(social_params, predictor: Predictor, batch: JointSamples):
     """Per sample: (the mean (ADE + FDE) / 2 over its scored agents, the mean squared overlap depth
     (m^2) over its pairs and steps, how many agents it scores)."""
     law = terms(social_params)
@@ -131,13 +132,13 @@ def sample_losses(social_params, predictor: Predictor, batch: JointSamples, over
 
 
 def _batch_loss(social_params, predictor, batch, overlap):
-    fit, over, count = sample_losses(social_params, predictor, batch, overlap)
+    fit, over, count = sample_losses(social_params, predictor, batch)
     w = count > 0
     return jnp.sum(jnp.where(w, fit, 0.0)) / jnp.maximum(jnp.sum(w), 1) + overlap * jnp.mean(over)
 
 
 def fit_real(train: JointSamples, val: JointSamples, predictor: Predictor, *,
-             init: AnisotropicRepulsion = AnisotropicRepulsion(), overlap: float = 0.0, epochs: int = 6, batch: int = 256,
+             init: AnisotropicRepulsion = START, overlap: float = 0.0, epochs: int = 6, batch: int = 256,
              learning_rate: float = 0.03, seed: int = 0, log=None) -> tuple[dict, dict]:
     """The branch fitted on train, the epoch with the lowest val loss kept: (params, record of the
     losses per epoch and seconds)."""
@@ -196,4 +197,4 @@ def _padded(samples: JointSamples, idx: np.ndarray, size: int) -> JointSamples:
     return JointSamples(part.windows, part.offset, part.moves & present, present, part.truth, scored)
 
 
-__all__ = ["JointSamples", "eth_ucy_samples", "fit_real", "joint_samples", "sample_losses"]
+__all__ = ["START", "JointSamples", "eth_ucy_samples", "fit_real", "joint_samples", "sample_losses"]

@@ -16,13 +16,15 @@ import optax
 
 from sfmnn.data.crowd import Crowd, CrowdConfig, crowd_config, record_step
 from sfmnn.errors import InputError
-from sfmnn.learn.social import init_params, readout, terms
+from sfmnn.learn.social import init_params, terms
 from sfmnn.world.navigation import plan_goal
 from sfmnn.world.neighbours import cell_neighbours
 from sfmnn.world.social import AnisotropicRepulsion
 
+START = AnisotropicRepulsion(V0=1.0, sigma=0.5, dt_s=0.2, c=0.8)  # where a fit on a crowd starts: away from socialforce's law
 
-def fit_crowd(crowd: Crowd, cfg: CrowdConfig | None = None, *, init: AnisotropicRepulsion = AnisotropicRepulsion(V0=1.0, sigma=0.5, dt_s=0.2, c=0.8),
+
+def fit_crowd(crowd: Crowd, cfg: CrowdConfig | None = None, *, init: AnisotropicRepulsion = START,
               steps: int = 300, learning_rate: float = 0.05) -> tuple[dict, list[float]]:
     """The branch's parameters fitted to crowd (simulated with cfg; None: its own record, as a crowd
     file keeps it), and the loss (m^2/s^2) per Adam step."""
@@ -69,4 +71,4 @@ def fit_crowd(crowd: Crowd, cfg: CrowdConfig | None = None, *, init: Anisotropic
     return {k: np.float32(x) for k, x in params.items()}, history
 
 
-__all__ = ["fit_crowd", "readout"]
+__all__ = ["START", "fit_crowd"]

@@ -314,14 +314,14 @@ class Predictor:
         or (N, K, 2) per pedestrian (Net2 only; required for Net2).
         horizon, step: s; predictions at t0 + step, .., t0 + H step, H = floor(horizon / step).
         joint: roll everyone out together, each pushed by the others' predicted positions (the
-        `social` law; net1, or net2 with one goal). robot: (H, 2) m, the robot's planned positions at
+        `social` law; net1 only). robot: (H, 2) m, the robot's planned positions at
         the prediction times (before the first, on the line through its first two; after the last,
         standing there), robot_radius m: every pedestrian's path reacts to it with the same law.
         Returns a Prediction; see the module docstring for the rules that answer each pedestrian.
         """
         H, steps, every, times_out = self._times(horizon, step)
         times_out = times_out.copy()  # the Prediction's own
-        robot_path = self._check_interaction(joint, robot, robot_radius, H, goals)
+        robot_path = self._check_interaction(joint, robot, robot_radius, H)
         extra = {} if robot_path is None else {"robot": robot_path, "robot_radius": float(robot_radius)}
         walls = _check_walls(walls)
         if self.kind in ("net1", "modes") and walls is not None:
@@ -516,7 +516,7 @@ class Predictor:
         off[:n] = hist.origin - o
         return rollout_paths(self.spec, self._params, window, goal, off, nav, plan, self._scale, self._dt, steps, k, inter)
 
-    def _check_interaction(self, joint, robot, robot_radius, H: int, goals) -> np.ndarray | None:
+    def _check_interaction(self, joint, robot, robot_radius, H: int) -> np.ndarray | None:
         """The robot's path (H, 2) float64 m (None: no robot), after checking joint, robot and
         robot_radius (InputError naming what is wrong)."""
         if not isinstance(joint, bool | np.bool_):
