@@ -9,11 +9,12 @@ off, one Euler step per 0.1 s, nobody leaves at the goal); socialforce 0.2.3 its
 over all pairs (`Simulator(delta_t=0.1, oversampling=1)`); PySocialForce 1.1.2 its default `SocialForce`
 (Moussaid et al. 2009) over all pairs, groups off, `step_width` 0.1 s (its default is 1 s). Each case runs in its own process, which
 reports the wall time of the 200 steps (median of --repeats after a warm-up run: compilation, torch's
-first call) and its peak resident memory.
+first call) and its peak resident memory; with --processes K, K such processes, and the median of
+their medians is reported.
 
     .venv/bin/pip install torch==2.13.0 && .venv/bin/pip install socialforce==0.2.3   # benchmark only
     .venv/bin/pip install pysocialforce==1.1.2   # optional, benchmark only (pulls numba), as for bench/simulate.py
-    .venv/bin/python bench/crowd.py [--sizes 100,400,1000,10000] [--repeats 3] [--json PATH]
+    .venv/bin/python bench/crowd.py [--sizes 100,400,1000,10000] [--repeats 3] [--processes 1] [--json PATH]
 """
 
 import argparse
@@ -132,6 +133,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="100,400,1000,10000")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--processes", type=int, default=1,
+                    help="run each case in this many processes and report the median one (a shared host makes whole processes faster or slower)")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--one", nargs=2, metavar=("LIBRARY", "N"), help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -144,15 +147,23 @@ def main():
         for library in RUNNERS:
             if n > PEER_LIMITS.get(library, n):
                 continue
-            done = subprocess.run([sys.executable, __file__, "--one", library, str(n), "--repeats", str(args.repeats)],
-                                  capture_output=True, text=True)
-            if done.returncode != 0:  # one library failing does not lose the others' rows
-                last = (done.stderr.strip().splitlines() or ["no message"])[-1]
-                out = json.dumps({"library": library, "walkers": n, "skipped": f"failed: {last}"})
-            else:
-                out = done.stdout.strip().splitlines()[-1]
-            rows.append(json.loads(out))
-            print(out, flush=True)
+            runs = []
+            for _ in range(args.processes):
+                done = subprocess.run([sys.executable, __file__, "--one", library, str(n), "--repeats", str(args.repeats)],
+                                      capture_output=True, text=True)
+                if done.returncode != 0:  # one library failing does not lose the others' rows
+                    last = (done.stderr.strip().splitlines() or ["no message"])[-1]
+                    runs = [{"library": library, "walkers": n, "skipped": f"failed: {last}"}]
+                    break
+                runs.append(json.loads(done.stdout.strip().splitlines()[-1]))
+                print(json.dumps(runs[-1]), flush=True)
+                if "skipped" in runs[-1]:
+                    break
+            row = runs[0]
+            if "seconds" in row and len(runs) > 1:  # the median process, each one's median kept
+                row = dict(row, seconds=statistics.median(r["seconds"] for r in runs), per_process=[r["seconds"] for r in runs],
+                           peak_mb=max(r["peak_mb"] for r in runs))
+            rows.append(row)
     print(f"\nmachine: {os.cpu_count()} CPUs, {cpu}; {STEPS} steps of {DT} s, {DENSITY} walkers/m^2\n")
     print("| walkers | library | seconds (200 steps) | ped-steps per second | vs socialforce | peak memory (MB) |")
     print("|---|---|---|---|---|---|")
@@ -162,7 +173,9 @@ def main():
             print(f"| {r['walkers']} | {r['library']} | {r['skipped']} | | | |")
             continue
         ratio = f"{peer[r['walkers']] / r['seconds']:.1f}x" if r["walkers"] in peer and r["library"] == "sfmnn" else ""
-        print(f"| {r['walkers']} | {r['library']} | {r['seconds']:.3f} | {r['walkers'] * STEPS / r['seconds']:,.0f} | {ratio} | {r['peak_mb']:.0f} |")
+        spread = f" ({min(r['per_process']):.3f}-{max(r['per_process']):.3f})" if "per_process" in r else ""
+        print(f"| {r['walkers']} | {r['library']} | {r['seconds']:.3f}{spread} | {r['walkers'] * STEPS / r['seconds']:,.0f} | {ratio} | "
+              f"{r['peak_mb']:.0f} |")
     if args.json:
         args.json.write_text(json.dumps({"cpu": cpu, "nproc": os.cpu_count(), "rows": rows}, indent=1))
 

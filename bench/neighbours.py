@@ -1,8 +1,8 @@
 """Benchmark: one interaction step of a crowd (who is near whom, then the forces between pedestrians),
-sfmnn's cell list against all pairs and against jax-md's neighbour list, in one process (issue 15).
+sfmnn's cell runs against all pairs and against jax-md's neighbour list, in one process (issue 15).
 
 Workload: N walkers uniform in an open square at 0.5 walkers/m^2 (side sqrt(N / 0.5)), random
-velocities (0.5-1.5 m/s), cut-off 2 m; per call the neighbour list is rebuilt and
+velocities (0.5-1.5 m/s), cut-off 2 m; per call the cell runs (or the lists) are rebuilt and
 sfmnn.world.social.social_acceleration_m_s2 (anisotropic repulsion + body contact) summed over it,
 compiled as one function. Median wall time per call after a warm-up, the implementations interleaved.
 
@@ -25,10 +25,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from sfmnn.world.neighbours import cell_neighbours
+from sfmnn.world.neighbours import cell_runs
 from sfmnn.world.social import AnisotropicRepulsion, BodyContact, all_neighbours, social_acceleration_m_s2
 
-CUTOFF, DENSITY, CAPACITY, MAX_NEIGHBOURS = 2.0, 0.5, 12, 24  # m, walkers/m^2, per 2 m cell (mean 2 here), per walker (mean 6)
+CUTOFF, DENSITY, RUN_LENGTH = 2.0, 0.5, 32  # m, walkers/m^2, per run of cells 2 m x 4.5 m (mean 4.5 here)
 LAWS = (AnisotropicRepulsion(), BodyContact())
 
 
@@ -46,7 +46,7 @@ def implementations(n: int, side: float) -> dict:
     def accel(p, v, e, m, r, nbrs):
         return social_acceleration_m_s2(p, v, e, nbrs, m, r, *LAWS)
 
-    impls = {"sfmnn cell list": jax.jit(lambda p, v, e, m, r: accel(p, v, e, m, r, cell_neighbours(p, CUTOFF, CAPACITY, MAX_NEIGHBOURS)[0]))}
+    impls = {"sfmnn cell runs": jax.jit(lambda p, v, e, m, r: accel(p, v, e, m, r, cell_runs(p, CUTOFF, RUN_LENGTH)[0]))}
     if n <= 1000:  # all pairs: (N, N - 1) arrays, the same cut-off applied
         everyone = jnp.asarray(all_neighbours(n))
 
@@ -87,8 +87,9 @@ def main():
     for n in (int(s) for s in args.sizes.split(",")):
         p, v, e, m, r, side = crowd(n)
         impls = implementations(n, side)
-        reference = np.asarray(impls["sfmnn cell list"](p, v, e, m, r))
-        for name, f in impls.items():  # warm-up, and the same answer as the cell list
+        assert int(cell_runs(p, CUTOFF, RUN_LENGTH)[1]) <= RUN_LENGTH, "a run longer than RUN_LENGTH"
+        reference = np.asarray(impls["sfmnn cell runs"](p, v, e, m, r))
+        for name, f in impls.items():  # warm-up, and the same answer as the cell runs
             np.testing.assert_allclose(np.asarray(f(p, v, e, m, r)), reference, rtol=1e-3, atol=1e-4, err_msg=name)
         times = {name: [] for name in impls}
         for _ in range(args.rounds):

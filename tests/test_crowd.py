@@ -116,11 +116,16 @@ def test_the_flow_through_a_bottleneck_grows_with_its_width():
     assert flows[-1] > 3 * flows[0] > 0, flows
 
 
-def test_too_little_room_in_the_neighbour_lists_is_grown_not_cut():
-    """Lists of one slot overflow at once; the chunk is redone with more room, and the crowd moves as
-    one simulated with ample room from the start."""
+def test_too_little_room_in_the_neighbour_runs_is_grown_not_cut():
+    """Runs of one slot overflow at once; the first chunk is redone with more room (here the only
+    growth): the crowd moves as one simulated with that room from the start, bit for bit, and as one
+    with ample room up to rounding (sums over longer runs round differently; a crowd amplifies that
+    with time)."""
     layout = make_layout("plaza", side=6.0)
-    tight = simulate_crowd(layout, CrowdConfig(peds=30, seconds=6.0, seed=3, cell_capacity=1, max_neighbours=1))
-    ample = simulate_crowd(layout, CrowdConfig(peds=30, seconds=6.0, seed=3, cell_capacity=64, max_neighbours=64))
-    assert tight.config["max_neighbours_used"] > 1
-    np.testing.assert_allclose(tight.positions, ample.positions, atol=1e-4)
+    tight = simulate_crowd(layout, CrowdConfig(peds=30, seconds=6.0, seed=3, run_length=1))
+    room = tight.config["run_length_used"]
+    assert room > 1
+    same = simulate_crowd(layout, CrowdConfig(peds=30, seconds=6.0, seed=3, run_length=room))
+    np.testing.assert_array_equal(tight.positions, same.positions)
+    ample = simulate_crowd(layout, CrowdConfig(peds=30, seconds=6.0, seed=3, run_length=64))
+    np.testing.assert_allclose(tight.positions[:41], ample.positions[:41], atol=1e-4)  # the first 4 s

@@ -1,11 +1,12 @@
-"""The cell list finds exactly the pairs within the cut-off (brute force as the oracle)."""
+"""The cell runs find exactly the pairs within the cut-off (brute force as the oracle)."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from sfmnn.world.neighbours import cell_neighbours
+from sfmnn.world.neighbours import RUNS, TOO_WIDE, cell_runs, neighbour_sets
+from sfmnn.world.social import AnisotropicRepulsion, BodyContact, social_acceleration_m_s2
 
 
 def _brute(p, cutoff):
@@ -15,35 +16,84 @@ def _brute(p, cutoff):
     return [set(np.flatnonzero(row)) for row in near]
 
 
-def _sets(neighbours, n):
-    return [set(int(j) for j in row if j < n) for row in np.asarray(neighbours)]
-
-
 @pytest.mark.parametrize("seed, n, spread, cutoff", [(0, 200, 10.0, 2.0), (1, 500, 30.0, 2.5), (2, 64, 3.0, 1.0),
-                                                    (3, 300, 1e3, 2.0)])
+                                                    (3, 300, 1e3, 2.0), (4, 1024, 40.0, 2.0)])
 def test_the_neighbours_are_exactly_those_within_the_cut_off(seed, n, spread, cutoff):
     rng = np.random.default_rng(seed)
     p = rng.uniform(-spread, spread, (n, 2)) + rng.uniform(-1e4, 1e4, 2)  # anywhere in the plane, negative too
     p[: n // 10] = p[n // 10 : 2 * (n // 10)] + rng.normal(0, 0.05, (n // 10, 2))  # close pairs
     p = p.astype(np.float32)
-    got, overflow = jax.jit(cell_neighbours, static_argnums=(1, 2, 3))(jnp.asarray(p), cutoff, 48, 64)
-    assert not bool(overflow.any())
-    assert got.shape == (n, 64) and got.dtype == jnp.int32
-    assert _sets(got, n) == _brute(p.astype(np.float64), cutoff)
-    rows = np.asarray(got)
-    assert (np.diff(rows, axis=1) >= 0).all()  # increasing, the empty slots (N) last
+    runs, longest = jax.jit(cell_runs, static_argnums=(1, 2))(jnp.asarray(p), cutoff, 96)
+    assert int(longest) <= 96
+    assert runs.mask.shape == (n, RUNS * 96) and runs.order.dtype == jnp.int32
+    assert neighbour_sets(runs, jnp.asarray(p)) == _brute(p.astype(np.float64), cutoff)
+    who = np.asarray(runs.gather(jnp.arange(n, dtype=jnp.int32))[0])
+    for i, (row, keep) in enumerate(zip(who, np.asarray(runs.mask))):
+        assert len(set(row[keep])) == keep.sum() and i not in row[keep]  # nobody twice, nobody itself
+
+
+def test_a_crowd_spread_too_wide_to_pack_its_cells_is_sorted_the_slow_way():
+    # 5,000 x 5,000 cells of 1 m (2.5e7 keys) do not fit beside 8 bits of index in an int32 (2^23): argsort instead
+    p = np.array([[0.0, 0.0], [0.5, 0.0], [5000.0, 5000.0], [5000.3, 5000.2], [0.2, 0.3]] * 40, np.float32)
+    p += np.random.default_rng(5).normal(0, 1e-3, p.shape).astype(np.float32)
+    runs, longest = cell_runs(jnp.asarray(p), 1.0, 128)
+    assert int(longest) <= 128 and neighbour_sets(runs, jnp.asarray(p)) == _brute(p.astype(np.float64), 1.0)
 
 
 def test_absent_walkers_have_no_neighbours_and_are_nobody_s():
     p = np.array([[0.0, 0.0], [0.5, 0.0], [np.nan, np.nan], [0.2, 0.3], [9.0, 9.0]], np.float32)
-    got, overflow = cell_neighbours(jnp.asarray(p), 1.0, 4, 3)
-    assert _sets(got, 5) == [{1, 3}, {0, 3}, set(), {0, 1}, set()]
-    assert not bool(overflow.any())
+    runs, longest = cell_runs(jnp.asarray(p), 1.0, 4)
+    assert neighbour_sets(runs, jnp.asarray(p)) == [{1, 3}, {0, 3}, set(), {0, 1}, set()]
+    later = np.nan_to_num(p, nan=0.1)  # where the simulator keeps a walker that left: still nobody's neighbour
+    assert neighbour_sets(runs, jnp.asarray(later)) == [{1, 3}, {0, 3}, set(), {0, 1}, set()]
+    assert int(longest) == 3  # the column of cells around walker 0 holds 0, 1 and 3
 
 
-def test_a_cell_fuller_than_its_capacity_or_too_many_neighbours_are_reported():
+def test_one_walker_or_nobody_present_has_no_neighbours():
+    runs, longest = cell_runs(jnp.zeros((1, 2)), 2.0, 4)
+    assert neighbour_sets(runs, jnp.zeros((1, 2))) == [set()] and int(longest) == 1
+    gone = jnp.full((3, 2), jnp.nan)
+    runs, longest = cell_runs(gone, 2.0, 4)
+    assert neighbour_sets(runs, jnp.zeros((3, 2))) == [set(), set(), set()] and int(longest) == 0
+
+
+def test_a_crowd_too_wide_to_number_its_cells_is_reported_not_answered():
+    p = np.array([[0.0, 0.0], [0.5, 0.0], [4e4, 4e4], [4e4 + 0.5, 4e4]], np.float32)  # 4e4 x 1.6e5 cells of 1 m x 0.25 m
+    assert int(cell_runs(jnp.asarray(p), 1.0, 8)[1]) == TOO_WIDE
+    assert int(cell_runs(jnp.asarray(p / 4), 1.0, 8)[1]) == 2  # 1e4 m across still fits
+
+
+def test_a_run_longer_than_its_room_is_reported():
     p = np.random.default_rng(4).uniform(0, 0.5, (12, 2)).astype(np.float32)  # 12 in one cell of 1 m, all within 1 m
-    assert cell_neighbours(jnp.asarray(p), 1.0, 8, 16)[1].tolist() == [True, False]  # the cell holds 12 > 8
-    assert cell_neighbours(jnp.asarray(p), 1.0, 12, 10)[1].tolist() == [False, True]  # each has 11 neighbours > 10
-    got, overflow = cell_neighbours(jnp.asarray(p), 1.0, 12, 11)
-    assert not bool(overflow.any()) and _sets(got, 12) == _brute(p.astype(np.float64), 1.0)
+    assert int(cell_runs(jnp.asarray(p), 1.0, 5)[1]) == 12
+    runs, longest = cell_runs(jnp.asarray(p), 1.0, 12)
+    assert int(longest) == 12 and neighbour_sets(runs, jnp.asarray(p)) == _brute(p.astype(np.float64), 1.0)
+
+
+def test_the_forces_over_the_runs_are_those_over_an_index_list():
+    rng = np.random.default_rng(6)
+    n = 400
+    p = jnp.asarray(rng.uniform(0, 28, (n, 2)), jnp.float32)
+    v = jnp.asarray(rng.normal(0, 1, (n, 2)), jnp.float32)
+    e = v / jnp.linalg.norm(v, axis=1, keepdims=True)
+    mass, radius = jnp.asarray(rng.uniform(60, 90, n), jnp.float32), jnp.asarray(rng.uniform(0.25, 0.35, n), jnp.float32)
+    runs, _ = cell_runs(p, 2.0, 32)
+    sets = _brute(np.asarray(p, np.float64), 2.0)  # the pairs within the cut-off, found without the runs
+    listed = np.full((n, max(map(len, sets))), n, np.int32)
+    for i, s in enumerate(sets):
+        listed[i, : len(s)] = sorted(s)
+    laws = AnisotropicRepulsion(), BodyContact()
+    got = social_acceleration_m_s2(p, v, e, runs, mass, radius, *laws)
+    want = social_acceleration_m_s2(p, v, e, jnp.asarray(listed), mass, radius, *laws)
+    assert float(jnp.max(jnp.abs(want))) > 1.0  # some are pushed hard
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("limit", [2**10, 2**30])
+def test_the_packed_sort_and_argsort_agree(limit):
+    from sfmnn.world.neighbours import _sort_by_key
+
+    key = jnp.asarray(np.random.default_rng(7).integers(0, min(limit, 2**20), 1000), jnp.int32)
+    order, sorted_key = _sort_by_key(key, limit)  # 2^10 packs beside 10 bits of index; 2^30 does not
+    np.testing.assert_array_equal(order, np.argsort(np.asarray(key), kind="stable"))
+    np.testing.assert_array_equal(sorted_key, np.sort(np.asarray(key)))

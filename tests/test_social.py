@@ -152,3 +152,67 @@ def test_one_other_agent_pushes_as_a_neighbour_does_and_a_gain_is_a_larger_ellip
     # a gain g is V0 g: the potential exp(-(b - sigma log g) / sigma), an ellipse sigma log g larger
     doubled = repulsion_from_m_s2(p[:4, 0], p[:4, 1], ex[:4], ey[:4], p[4, 0], p[4, 1], v[4, 0], v[4, 1], law, 2.0)
     np.testing.assert_allclose(np.stack(doubled), 2 * np.stack(got), rtol=1e-5)
+
+
+@pytest.mark.parametrize("form", ["runs", "indices", "matrix"])
+def test_a_crowd_larger_than_a_block_of_rows_gets_every_row_s_own_sum(form):
+    """Past ROW_BLOCK pedestrians the rows are summed a block at a time, the last block overlapping the
+    one before: every row still gets the sum over its own pairs (numpy over pairs as the oracle)."""
+    from sfmnn.world.neighbours import cell_runs
+    from sfmnn.world.social import ROW_BLOCK
+
+    rng = np.random.default_rng(8)
+    n = 2 * ROW_BLOCK + 88  # three blocks, the last one starting inside the second
+    sites = np.stack(np.meshgrid(np.arange(40), np.arange(40)), -1).reshape(-1, 2)[rng.choice(1600, n, replace=False)]
+    p = (sites * 0.75 + rng.uniform(-0.2, 0.2, (n, 2))).astype(np.float32)  # >= 0.35 m apart: no pair all but on top
+    v = rng.normal(0, 1, (n, 2)).astype(np.float32)
+    e = v / np.linalg.norm(v, axis=1, keepdims=True)
+    mass, radius = rng.uniform(50, 90, n).astype(np.float32), rng.uniform(0.25, 0.35, n).astype(np.float32)
+    near = (np.linalg.norm(p[:, None] - p[None], axis=-1) < 2.0) & ~np.eye(n, dtype=bool)
+    if form == "runs":
+        neighbours = cell_runs(jnp.asarray(p), 2.0, 64)[0]
+    elif form == "indices":
+        neighbours = jnp.asarray(np.where(near, np.arange(n)[None], n))
+    else:
+        neighbours = jnp.asarray(near)
+    body = BodyContact()
+    got = np.asarray(social_acceleration_m_s2(*(jnp.asarray(a) for a in (p, v, e)), neighbours, jnp.asarray(mass),
+                                              jnp.asarray(radius), HM, body))
+    a, b = np.nonzero(near)
+    pair = np.array(anisotropic_repulsion_m_s2(jnp.asarray(p[a] - p[b]), jnp.asarray(np.linalg.norm(v[b], axis=1, keepdims=True)
+                                                 * HM.dt_s * e[b]), jnp.asarray(e[a]), HM))
+    pair += np.asarray(body_contact_n(jnp.asarray(p[a] - p[b]), jnp.asarray(v[a]), jnp.asarray(v[b]),
+                                      jnp.asarray(radius[a] + radius[b]), body)) / mass[a, None]
+    want = np.zeros((n, 2))
+    np.add.at(want, a, pair)
+    assert np.abs(want).max() > 1.0 and (np.abs(want).sum(1) > 0).sum() > n // 2  # most are pushed, some hard
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-3)  # float32 sums of overlapping bodies' 1e2 m/s^2
+
+
+def test_the_gradient_through_blocks_of_rows_is_the_gradient_over_all_rows(monkeypatch):
+    """The social branch is fitted through these sums (sfmnn.learn.train_social): past ROW_BLOCK
+    pedestrians, the gradient in the law's numbers and in the positions is the one over all rows at once."""
+    import jax
+
+    from sfmnn.world import social
+    from sfmnn.world.neighbours import cell_runs
+
+    rng = np.random.default_rng(9)
+    n = social.ROW_BLOCK + 77
+    sites = np.stack(np.meshgrid(np.arange(30), np.arange(30)), -1).reshape(-1, 2)[rng.choice(900, n, replace=False)]
+    p = jnp.asarray(sites * 0.75 + rng.uniform(-0.2, 0.2, (n, 2)), jnp.float32)
+    v = jnp.asarray(rng.normal(0, 1, (n, 2)), jnp.float32)
+    e = v / jnp.linalg.norm(v, axis=1, keepdims=True)
+    runs = cell_runs(p, 2.0, 64)[0]
+
+    def loss(V0, p):
+        law = HM.terms()._replace(V0=V0)
+        return jnp.sum(social.social_acceleration_m_s2(p, v, e, runs, None, None, law, None) ** 2)
+
+    blocked = jax.grad(loss, argnums=(0, 1))(jnp.float32(2.1), p)
+    monkeypatch.setattr(social, "ROW_BLOCK", 10 * n)
+    whole = jax.grad(loss, argnums=(0, 1))(jnp.float32(2.1), p)
+    assert float(jnp.abs(whole[1]).max()) > 1.0
+    np.testing.assert_allclose(blocked[0], whole[0], rtol=1e-5)
+    scale = float(jnp.abs(whole[1]).max())  # float32 sums of second derivatives that nearly cancel
+    np.testing.assert_allclose(blocked[1], whole[1], rtol=1e-4, atol=2e-3 * scale)

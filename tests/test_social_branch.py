@@ -25,8 +25,7 @@ def test_fitting_a_crowd_file_recovers_the_repulsion_it_was_simulated_with(tmp_p
     cfg = CrowdConfig(peds=40, seconds=3.0, seed=3)  # socialforce's law (V0 2.1, sigma 0.3, dt_s 0.4, c 0.5) and body contact
     path = simulate_crowd(make_layout("corridor"), cfg).save(tmp_path / "crowd.safetensors")
     crowd = load_crowd(path)
-    assert crowd_config(crowd) == replace(cfg, cell_capacity=crowd.config["cell_capacity_used"],
-                                          max_neighbours=crowd.config["max_neighbours_used"])
+    assert crowd_config(crowd) == replace(cfg, run_length=crowd.config["run_length_used"])
     params, history = fit_crowd(crowd, init=AnisotropicRepulsion(V0=1.0, sigma=0.5, dt_s=0.2, c=0.8), steps=120,
                                 learning_rate=0.1)
     got = readout(params)

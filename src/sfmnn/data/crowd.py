@@ -1,16 +1,18 @@
 """Crowds: many walkers at once in a layout (sfmnn.world.crowds), each with its own goal, navigating
 with the scenes' visibility graph, pushed by walls and by each other (sfmnn.world.social) within a
-cut-off (sfmnn.world.neighbours). Semi-implicit Euler at dt / inner_steps, recorded every dt.
+cut-off (sfmnn.world.neighbours' cell runs). Semi-implicit Euler at dt / inner_steps, recorded every dt.
 
 Everything random is drawn up front from numpy Generator(seed): who walks which flow, start and goal
 points, v_d, tau, mass and radius. Starts are sites of one square lattice (0.75 m apart, so that no two
 bodies overlap) inside the flow's start area, at least half a spacing from its edges, drawn without
 replacement. A walker within goal_radius of its goal leaves the scene: NaN from then on, nobody's
-neighbour. The neighbour list is rebuilt at every recorded step and kept for its inner steps
-(walkers move about 0.15 m meanwhile; a pair that comes within the cut-off during them joins at the
-next step, its force there below 0.01 m/s^2). Its room (walkers per cell, neighbours per walker)
-starts at the config's; the one that a chunk of CHUNK steps found too small doubles, that chunk
-redone. Same seed, same bytes.
+neighbour. Pairs interact while closer than the cut-off. Who may be that close (the cell runs) is
+found again at every recorded step and kept for its inner steps: walkers move about 0.15 m
+meanwhile, and a pair from beyond the runs' cells that comes within the cut-off during them joins at
+the next record (its force there about 0.01 m/s^2). The runs' room (walkers per run, a column of
+cells around a walker) starts at the config's; when a chunk of CHUNK steps found it too small, it
+grows to a quarter more than the longest run seen (jax-md's rule for its lists) and that chunk is
+redone, the chunks before keeping theirs. Same seed, same bytes.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from sfmnn import files
 from sfmnn.errors import DataFileError, InputError
 from sfmnn.world.crowds import CrowdLayout, make_layout
 from sfmnn.world.navigation import Navigator, desired_direction, plan_goal
-from sfmnn.world.neighbours import cell_neighbours
+from sfmnn.world.neighbours import TOO_WIDE, cell_runs
 from sfmnn.world.physics import WallParams, attraction_force, semi_implicit_step, wall_force
 from sfmnn.world.social import AnisotropicRepulsion, BodyContact, social_acceleration_m_s2
 
@@ -52,8 +54,7 @@ class CrowdConfig:
     radius: tuple[float, float] = (0.25, 0.35)  # m, body radius (DESIGN 2.10)
     goal_radius: float = 0.5  # m: closer than this to its goal, a walker leaves
     cutoff: float = 2.0  # m: pedestrians farther apart do not interact
-    cell_capacity: int = 24  # walkers per cutoff x cutoff cell (doubled and rerun on overflow)
-    max_neighbours: int = 32  # per walker (doubled and rerun on overflow)
+    run_length: int = 32  # walkers per run, a column of cells around a walker (grown and rerun on overflow)
     anisotropic: AnisotropicRepulsion | None = field(default_factory=AnisotropicRepulsion)  # None: off
     body: BodyContact | None = field(default_factory=BodyContact)  # None: off
     wall: WallParams = field(default_factory=lambda: WallParams(A=2000.0, B=0.08, k1=1.2e5, k2=2.4e5))  # r: each walker's own
@@ -63,8 +64,9 @@ class CrowdConfig:
             raise InputError(f"--peds must be a whole number >= 1, got {self.peds!r}")
         if isinstance(self.seed, bool) or not (isinstance(self.seed, int) and self.seed >= 0):
             raise InputError(f"--seed must be a whole number >= 0, got {self.seed!r}")
-        if not (self.seconds > 0 and self.dt > 0 and self.inner_steps >= 1 and self.goal_radius > 0 and self.cutoff > 0):
-            raise InputError("seconds, dt, goal_radius and cutoff must be > 0 and inner_steps >= 1")
+        if not (self.seconds > 0 and self.dt > 0 and self.inner_steps >= 1 and self.goal_radius > 0 and self.cutoff > 0
+                and self.run_length >= 1):
+            raise InputError("seconds, dt, goal_radius and cutoff must be > 0, inner_steps and run_length >= 1")
         for name in ("v_d", "tau", "mass", "radius"):
             lo, hi = getattr(self, name)
             if not 0 < lo <= hi:
@@ -104,15 +106,14 @@ class Crowd:
 
 def crowd_config(crowd: Crowd) -> CrowdConfig:
     """The CrowdConfig a crowd was simulated with, from its record (DataFileError if it is not one),
-    with the room its neighbour lists ended up with."""
+    with the room its neighbour runs ended up with."""
     c = dict(crowd.config)
     try:
         laws = {"anisotropic": None if c.get("anisotropic") is None else AnisotropicRepulsion(**c["anisotropic"]),
                 "body": None if c.get("body") is None else BodyContact(**c["body"]), "wall": WallParams(**c["wall"])}
         ranges = {k: tuple(c[k]) for k in ("v_d", "tau", "mass", "radius")}
         plain = {k: c[k] for k in ("peds", "seconds", "seed", "dt", "inner_steps", "goal_radius", "cutoff")}
-        room = {"cell_capacity": int(c.get("cell_capacity_used", c["cell_capacity"])),
-                "max_neighbours": int(c.get("max_neighbours_used", c["max_neighbours"]))}
+        room = {"run_length": int(c.get("run_length_used", c.get("run_length", CrowdConfig.run_length)))}  # older files: the default
         return CrowdConfig(**plain, **ranges, **room, **laws)
     except (KeyError, TypeError, ValueError) as exc:  # InputError is a ValueError
         raise DataFileError("crowd", f"its simulation record is incomplete ({exc})") from None
@@ -162,8 +163,8 @@ def record_step(nav: Navigator, plan, p, v, neighbours, v_d, tau, mass, radius, 
     """The walkers' state (p, v) (N, 2) m, m/s one recording step (cfg.dt) later: cfg.inner_steps
     semi-implicit Euler steps of attraction toward e_d (along plan's paths), walls, the anisotropic
     repulsion (an AnisotropicRepulsion or RepulsionTerms: sfmnn.learn.social fits it through this very
-    step) and body contact, with the neighbours (N, M) and each one's e_d and direction of motion
-    held for the step."""
+    step) and body contact, with the neighbours (CellRuns or sfmnn.world.social's other forms) and
+    each one's e_d and direction of motion held for the step."""
     h = cfg.dt / cfg.inner_steps
     e_d = desired_direction(nav, p, plan)
     speed = jnp.sqrt(jnp.sum(v * v, -1, keepdims=True))
@@ -179,26 +180,24 @@ def record_step(nav: Navigator, plan, p, v, neighbours, v_d, tau, mass, radius, 
     return p_next, v_next
 
 
-@partial(jax.jit, static_argnames=("cfg", "records", "cell_capacity", "max_neighbours"))
-def _integrate(nav: Navigator, state, goal, v_d, tau, mass, radius, *, cfg: CrowdConfig, records: int, cell_capacity: int,
-               max_neighbours: int):
+@partial(jax.jit, static_argnames=("cfg", "records", "run_length"))
+def _integrate(nav: Navigator, state, goal, v_d, tau, mass, radius, *, cfg: CrowdConfig, records: int, run_length: int):
     """From state (p, v (N, 2), here (N,) bool): (the state `records` steps later, positions and
-    velocities (records, N, 2) at the start of each step, NaN once gone, whether a cell or a
-    neighbour list overflowed (2,))."""
+    velocities (records, N, 2) at the start of each step, NaN once gone, the longest neighbour run)."""
     plan = plan_goal(nav, goal)
 
     def record(carry, _):
-        p, v, here, overflow = carry
+        p, v, here, longest = carry
         q = jnp.where(here[:, None], p, jnp.nan)
-        neighbours, full = cell_neighbours(q, cfg.cutoff, cell_capacity, max_neighbours)
+        neighbours, run = cell_runs(q, cfg.cutoff, run_length)
         p_next, v_next = record_step(nav, plan, p, v, neighbours, v_d, tau, mass, radius, cfg, cfg.anisotropic)
         gone = ~here | (jnp.linalg.norm(p - goal, axis=-1) < cfg.goal_radius)
         out = (jnp.where(gone[:, None], jnp.nan, p), jnp.where(gone[:, None], jnp.nan, v))
         keep = gone[:, None]
-        return (jnp.where(keep, p, p_next), jnp.where(keep, 0.0, v_next), ~gone, overflow | full), out
+        return (jnp.where(keep, p, p_next), jnp.where(keep, 0.0, v_next), ~gone, jnp.maximum(longest, run)), out
 
-    (p, v, here, overflow), (ps, vs) = jax.lax.scan(record, (*state, jnp.zeros(2, bool)), None, length=records)
-    return (p, v, here), ps, vs, overflow
+    (p, v, here, longest), (ps, vs) = jax.lax.scan(record, (*state, jnp.zeros((), jnp.int32)), None, length=records)
+    return (p, v, here), ps, vs, longest
 
 
 def simulate_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> Crowd:
@@ -215,21 +214,21 @@ def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: C
     chunk = -(-records // -(-records // CHUNK))  # equal chunks of at most CHUNK: little past the end
     v0 = desired_direction(nav, f32["start"], plan_goal(nav, f32["goal"])) * f32["v_d"][:, None]  # already walking at v_d
     state, parts = (f32["start"], v0, jnp.ones(n, bool)), []
-    capacity, most = cfg.cell_capacity, cfg.max_neighbours
+    room = cfg.run_length
     while len(parts) * chunk < records:
-        # a chunk at a time: one whose neighbour lists overflowed runs again from its start with twice the room
-        after, p, v, overflow = _integrate(nav, state, f32["goal"], f32["v_d"], f32["tau"], f32["mass"], f32["radius"], cfg=cfg,
-                                           records=chunk, cell_capacity=capacity, max_neighbours=most)
-        cells_full, lists_full = (bool(x) for x in np.asarray(overflow))
-        if cells_full or lists_full:
-            if (cells_full and capacity >= n) or (lists_full and most >= n):
-                raise RuntimeError(f"the neighbour lists overflowed with room for all {n} walkers")  # cannot happen
-            capacity, most = (min(2 * capacity, n) if cells_full else capacity), (min(2 * most, n) if lists_full else most)
+        # a chunk at a time: one whose neighbour runs overflowed runs again from its start with more room
+        after, p, v, longest = _integrate(nav, state, f32["goal"], f32["v_d"], f32["tau"], f32["mass"], f32["radius"], cfg=cfg,
+                                          records=chunk, run_length=room)
+        if int(longest) == TOO_WIDE:
+            raise InputError(f"the crowd spread over more than about {16.4 * cfg.cutoff:.0f} km: too wide to number the cells of "
+                             "its neighbour search")
+        if int(longest) > room:
+            room = min(-(-int(longest) * 5 // 4 // 8) * 8, n)  # a quarter more, in steps of 8 (fewer compilations)
             continue
         state = after
         parts.append((np.asarray(p), np.asarray(v)))
     p, v = (np.concatenate(a)[:records] for a in zip(*parts))
-    record = asdict(cfg) | {"peds": n, "cell_capacity_used": capacity, "max_neighbours_used": most}
+    record = asdict(cfg) | {"peds": n, "run_length_used": room}
     return Crowd(layout, np.asarray(p, np.float32), np.asarray(v, np.float32), walkers["flow"],
                  *(np.asarray(walkers[k], np.float32) for k in ("goal", "v_d", "tau", "mass", "radius")), dt=cfg.dt,
                  config=record)

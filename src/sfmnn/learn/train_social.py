@@ -18,7 +18,7 @@ from sfmnn.data.crowd import Crowd, CrowdConfig, crowd_config, record_step
 from sfmnn.errors import InputError
 from sfmnn.learn.social import init_params, terms
 from sfmnn.world.navigation import plan_goal
-from sfmnn.world.neighbours import cell_neighbours
+from sfmnn.world.neighbours import TOO_WIDE, cell_runs
 from sfmnn.world.social import AnisotropicRepulsion
 
 START = AnisotropicRepulsion(V0=1.0, sigma=0.5, dt_s=0.2, c=0.8)  # where a fit on a crowd starts: away from socialforce's law
@@ -37,12 +37,17 @@ def fit_crowd(crowd: Crowd, cfg: CrowdConfig | None = None, *, init: Anisotropic
     goal = jnp.asarray(crowd.goal)
     plan = plan_goal(nav, goal)
     walkers = [jnp.asarray(getattr(crowd, k)) for k in ("v_d", "tau", "mass", "radius")]
-    capacity = int(crowd.config.get("cell_capacity_used", cfg.cell_capacity))  # the room the simulation ended with
-    most = int(crowd.config.get("max_neighbours_used", cfg.max_neighbours))
+    room = int(crowd.config.get("run_length_used", cfg.run_length))  # the room the simulation ended with (older files: less)
     start = jnp.asarray(np.nan_to_num(p[:-1])), jnp.asarray(np.nan_to_num(v[:-1]))
     target, weight = jnp.asarray(np.nan_to_num(v[1:])), jnp.asarray(here, jnp.float32)
     # the neighbours as the simulator had them: everyone present at the start of the record
-    neighbours = jax.vmap(lambda q: cell_neighbours(q, cfg.cutoff, capacity, most)[0])(jnp.asarray(p[:-1]))
+    neighbours, longest = jax.vmap(lambda q: cell_runs(q, cfg.cutoff, room))(jnp.asarray(p[:-1]))
+    if int(jnp.max(longest)) == TOO_WIDE:
+        raise InputError(f"the crowd spreads over more than about {16.4 * cfg.cutoff:.0f} km: too wide to number the cells of "
+                         "its neighbour search")
+    if int(jnp.max(longest)) > room:
+        room = int(jnp.max(longest))
+        neighbours = jax.vmap(lambda q: cell_runs(q, cfg.cutoff, room)[0])(jnp.asarray(p[:-1]))
 
     def loss(params):
         law = terms(params)

@@ -19,19 +19,23 @@ Body contact (Helbing, Farkas and Vicsek 2000), in N:
 d = |p_a - p_b|, n = (p_a - p_b) / d, t = (-n_y, n_x), r_ab the sum of the two radii, g(x) = max(0, x):
 the walls' law (sfmnn.world.physics.contact_law) between two moving bodies. It is symmetric: f_ba = -f_ab.
 
-A pedestrian's neighbours are given as indices (N, M) into the N pedestrians, padded with N (jax-md's
-convention): the neighbour list decides who interacts, these functions only what the interaction is.
+A pedestrian's neighbours are given as sfmnn.world.neighbours.CellRuns (a crowd's), as indices (N, M)
+into the N pedestrians padded with N (jax-md's convention), or as an (N, N) bool matrix: the
+neighbour structure decides who interacts, these functions only what the interaction is.
 """
 
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
+from sfmnn.world.neighbours import CellRuns
 from sfmnn.world.physics import contact_law
 
 EPS = 1e-9  # m: below this a length counts as zero
+ROW_BLOCK = 512  # pedestrians whose pushes are summed in one go: their (block, M) temporaries stay in cache
 B_MIN = 1e-4  # m: the ellipse's semi-minor axis is kept above this (b is 0 on the segment between the foci)
 
 
@@ -168,7 +172,7 @@ def social_acceleration_m_s2(p, v, e, neighbours, mass_kg, radius_m, anisotropic
                              body: BodyContact | None, period_x_m: float | None = None):
     """Every pedestrian's acceleration (N, 2) m/s^2 from its neighbours: the anisotropic repulsion plus
     body contact over its mass. p, v (N, 2) m, m/s; e (N, 2) directions of motion (unit or 0);
-    neighbours (N, M) int indices, N for an empty slot (or social_components' (N, N) bool matrix);
+    neighbours: CellRuns, (N, M) int indices (N for an empty slot) or social_components' (N, N) bool matrix;
     mass_kg, radius_m (N,). None switches a law off. period_x_m: `social_components`'."""
     ax, ay = social_components(p[:, 0], p[:, 1], v[:, 0], v[:, 1], e[:, 0], e[:, 1], neighbours, mass_kg, radius_m,
                                anisotropic, body, period_x_m)
@@ -179,35 +183,72 @@ def social_components(px, py, vx, vy, ex, ey, neighbours, mass_kg, radius_m,
                       anisotropic: AnisotropicRepulsion | RepulsionTerms | None, body: BodyContact | None,
                       period_x_m: float | None = None):
     """`social_acceleration_m_s2` by components: (a_x, a_y) (N,) m/s^2 from positions, velocities and
-    directions given as (N,) vectors per axis (the form the compiled rollouts carry). neighbours: (N, M)
-    int indices (N: an empty slot), or an (N, N) bool matrix, True where column b pushes row a (every
-    pair at once: no gathers, faster up to a few hundred pedestrians). period_x_m: the plane repeats
-    every period_x_m m along x (a periodic corridor): each pair interacts through its nearest image."""
+    directions given as (N,) vectors per axis (the form the compiled rollouts carry). neighbours:
+    CellRuns (a crowd's, O(N): its candidates closer than its cut-off at p), (N, M) int indices (N:
+    an empty slot), or an (N, N) bool matrix, True where column b pushes row a (every pair at once: no
+    gathers, faster up to a few hundred pedestrians); the last two are taken as given, with no
+    cut-off. period_x_m: the plane repeats every period_x_m m along x (a periodic corridor): each
+    pair interacts through its nearest image."""
     n = px.shape[0]
-    if neighbours.dtype == jnp.bool_:
-        mask = neighbours
-
-        def other(x):
-            return x[None, :]
-    else:
-        mask = neighbours < n
-        j = jnp.where(mask, neighbours, 0)
-
-        def other(x):
-            return x[j]
-    rx, ry = px[:, None] - other(px), py[:, None] - other(py)  # (N, M) each
-    if period_x_m is not None:
-        rx = rx - period_x_m * jnp.round(rx / period_x_m)
-    fx = fy = jnp.zeros(mask.shape, px.dtype)
     terms = _terms(anisotropic)
-    if terms is not None:
-        step = jnp.sqrt(vx * vx + vy * vy) * terms.dt_s  # each one's step ahead, m
-        ax, ay = _anisotropic(rx, ry, other(step * ex), other(step * ey), ex[:, None], ey[:, None], terms)
-        fx, fy = fx + ax, fy + ay
-    if body is not None:
-        bx, by = _body(rx, ry, other(vx) - vx[:, None], other(vy) - vy[:, None], radius_m[:, None] + other(radius_m), body)
-        fx, fy = fx + bx / mass_kg[:, None], fy + by / mass_kg[:, None]
-    return jnp.sum(jnp.where(mask, fx, 0.0), axis=1), jnp.sum(jnp.where(mask, fy, 0.0), axis=1)
+    step = jnp.sqrt(vx * vx + vy * vy) * terms.dt_s if terms is not None else jnp.zeros_like(px)  # each one's step ahead, m
+    theirs = (px, py, step * ex, step * ey) + ((vx, vy, radius_m) if body is not None else ())
+    mine = (px, py, vx, vy, ex, ey) + ((mass_kg, radius_m) if body is not None else ())
+    slots = _slot_reader(neighbours, theirs, period_x_m)
+
+    def block(lo, size):
+        """(a_x, a_y) (size,) of pedestrians lo .. lo + size - 1."""
+        mask, (ox, oy, osx, osy, *moving) = slots(lo, size)
+        x, y, u, w, dx, dy, *own = (jax.lax.dynamic_slice_in_dim(a, lo, size) for a in mine)
+        rx, ry = x[:, None] - ox, y[:, None] - oy  # (size, M) each
+        if period_x_m is not None:
+            rx = rx - period_x_m * jnp.round(rx / period_x_m)
+        if isinstance(neighbours, CellRuns):  # candidates: those closer than the cut-off now
+            mask = mask & (rx * rx + ry * ry < neighbours.cutoff_m * neighbours.cutoff_m)
+        fx = fy = jnp.zeros(mask.shape, px.dtype)
+        if terms is not None:
+            ax, ay = _anisotropic(rx, ry, osx, osy, dx[:, None], dy[:, None], terms)
+            fx, fy = fx + ax, fy + ay
+        if body is not None:
+            (ovx, ovy, oradius), (mass, radius) = moving, own
+            bx, by = _body(rx, ry, ovx - u[:, None], ovy - w[:, None], radius[:, None] + oradius, body)
+            fx, fy = fx + bx / mass[:, None], fy + by / mass[:, None]
+        return jnp.sum(jnp.where(mask, fx, 0.0), axis=1), jnp.sum(jnp.where(mask, fy, 0.0), axis=1)
+
+    if n <= ROW_BLOCK:
+        return block(0, n)
+
+    def next_block(k, sums):
+        # the last block ends at n: rows it shares with the one before get the same sums again (at worst
+        # ROW_BLOCK - 1 rows twice, for crowds just past a block)
+        lo = jnp.minimum(k * ROW_BLOCK, n - ROW_BLOCK)
+        ax, ay = block(lo, ROW_BLOCK)
+        return jax.lax.dynamic_update_slice_in_dim(sums[0], ax, lo, 0), jax.lax.dynamic_update_slice_in_dim(sums[1], ay, lo, 0)
+
+    return jax.lax.fori_loop(0, -(-n // ROW_BLOCK), next_block, (jnp.zeros_like(px), jnp.zeros_like(px)))
+
+
+def _slot_reader(neighbours, theirs, period_x_m):
+    """read(lo, size) -> (mask (size, M), theirs' values in each slot (size, M) each) for the rows lo ..
+    lo + size - 1 of any of social_components' neighbour forms."""
+    n = theirs[0].shape[0]
+    if isinstance(neighbours, CellRuns):
+        if period_x_m is not None:
+            raise ValueError("cell runs do not reach across a period: give the periodic corridor index lists or a matrix")
+        table = neighbours.table(*theirs)  # once for all rows: one slice per run for all the values
+
+        def read(lo, size):
+            start, mask = (jax.lax.dynamic_slice_in_dim(a, lo, size) for a in (neighbours.start, neighbours.mask))
+            return mask, neighbours.read(table, start)
+    elif neighbours.dtype == jnp.bool_:
+        def read(lo, size):
+            return jax.lax.dynamic_slice_in_dim(neighbours, lo, size), tuple(x[None, :] for x in theirs)
+    else:
+        def read(lo, size):
+            rows = jax.lax.dynamic_slice_in_dim(neighbours, lo, size)
+            j = jnp.where(rows < n, rows, 0)
+            return rows < n, tuple(x[j] for x in theirs)
+    return read
 
 
 def repulsion_from_m_s2(px, py, ex, ey, ox, oy, ovx, ovy, law: RepulsionTerms, gain=1.0):
