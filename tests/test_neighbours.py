@@ -33,7 +33,7 @@ def test_the_neighbours_are_exactly_those_within_the_cut_off(seed, n, spread, cu
 
 
 def test_a_crowd_spread_too_wide_to_pack_its_cells_is_sorted_the_slow_way():
-    # 5,000 x 5,000 cells of 1 m (2.5e7 keys) do not fit beside 8 bits of index in an int32 (2^23): argsort instead
+    # 5,000 x 20,000 cells of 1 m x 0.25 m (1e8 keys) do not fit beside 8 bits of index in an int32 (2^23): argsort
     p = np.array([[0.0, 0.0], [0.5, 0.0], [5000.0, 5000.0], [5000.3, 5000.2], [0.2, 0.3]] * 40, np.float32)
     p += np.random.default_rng(5).normal(0, 1e-3, p.shape).astype(np.float32)
     runs, longest = cell_runs(jnp.asarray(p), 1.0, 128)
