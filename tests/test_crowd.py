@@ -129,3 +129,15 @@ def test_too_little_room_in_the_neighbour_runs_is_grown_not_cut():
     np.testing.assert_array_equal(tight.positions, same.positions)
     ample = simulate_crowd(layout, CrowdConfig(peds=30, seconds=6.0, seed=3, run_length=64))
     np.testing.assert_allclose(tight.positions[:41], ample.positions[:41], atol=1e-4)  # the first 4 s
+
+
+def test_the_room_grows_past_the_longest_run_and_a_crowd_too_wide_is_refused():
+    from sfmnn.data.crowd import room_for
+    from sfmnn.errors import InputError
+    from sfmnn.world.neighbours import TOO_WIDE
+
+    assert room_for(32, 32, 1000, 2.0) == 32  # fits: unchanged
+    assert room_for(33, 32, 1000, 2.0) == 48  # 1.25 x 33 = 41.25, up to a multiple of 8
+    assert room_for(33, 32, 40, 2.0) == 40  # never more than everyone
+    with pytest.raises(InputError, match="33 km"):
+        room_for(TOO_WIDE, 32, 1000, 2.0)

@@ -200,6 +200,16 @@ def _integrate(nav: Navigator, state, goal, v_d, tau, mass, radius, *, cfg: Crow
     return (p, v, here), ps, vs, longest
 
 
+def room_for(longest: int, room: int, n: int, cutoff_m: float) -> int:
+    """The runs' room that a longest run (cell_runs') of n walkers calls for: room when it fits, else a
+    quarter more than the longest run, in steps of 8 (fewer compilations), at most n. InputError for a
+    crowd too wide to number its cells."""
+    if longest == TOO_WIDE:
+        raise InputError(f"the crowd spreads over more than about {16.4 * cutoff_m:.0f} km: too wide to number the cells of "
+                         "its neighbour search")
+    return room if longest <= room else min(-(-longest * 5 // 4 // 8) * 8, n)
+
+
 def simulate_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> Crowd:
     """Draw cfg.peds walkers from cfg.seed and simulate cfg.seconds of them in `layout`."""
     return simulate_walkers(layout, draw_crowd(layout, cfg), cfg)
@@ -219,11 +229,9 @@ def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: C
         # a chunk at a time: one whose neighbour runs overflowed runs again from its start with more room
         after, p, v, longest = _integrate(nav, state, f32["goal"], f32["v_d"], f32["tau"], f32["mass"], f32["radius"], cfg=cfg,
                                           records=chunk, run_length=room)
-        if int(longest) == TOO_WIDE:
-            raise InputError(f"the crowd spread over more than about {16.4 * cfg.cutoff:.0f} km: too wide to number the cells of "
-                             "its neighbour search")
-        if int(longest) > room:
-            room = min(-(-int(longest) * 5 // 4 // 8) * 8, n)  # a quarter more, in steps of 8 (fewer compilations)
+        grown = room_for(int(longest), room, n, cfg.cutoff)
+        if grown != room:
+            room = grown
             continue
         state = after
         parts.append((np.asarray(p), np.asarray(v)))
@@ -234,4 +242,5 @@ def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: C
                  config=record)
 
 
-__all__ = ["Crowd", "CrowdConfig", "crowd_config", "draw_crowd", "load_crowd", "record_step", "simulate_crowd", "simulate_walkers"]
+__all__ = ["Crowd", "CrowdConfig", "crowd_config", "draw_crowd", "load_crowd", "record_step", "room_for", "simulate_crowd",
+           "simulate_walkers"]

@@ -14,11 +14,11 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from sfmnn.data.crowd import Crowd, CrowdConfig, crowd_config, record_step
+from sfmnn.data.crowd import Crowd, CrowdConfig, crowd_config, record_step, room_for
 from sfmnn.errors import InputError
 from sfmnn.learn.social import init_params, terms
 from sfmnn.world.navigation import plan_goal
-from sfmnn.world.neighbours import TOO_WIDE, cell_runs
+from sfmnn.world.neighbours import cell_runs
 from sfmnn.world.social import AnisotropicRepulsion
 
 START = AnisotropicRepulsion(V0=1.0, sigma=0.5, dt_s=0.2, c=0.8)  # where a fit on a crowd starts: away from socialforce's law
@@ -42,11 +42,9 @@ def fit_crowd(crowd: Crowd, cfg: CrowdConfig | None = None, *, init: Anisotropic
     target, weight = jnp.asarray(np.nan_to_num(v[1:])), jnp.asarray(here, jnp.float32)
     # the neighbours as the simulator had them: everyone present at the start of the record
     neighbours, longest = jax.vmap(lambda q: cell_runs(q, cfg.cutoff, room))(jnp.asarray(p[:-1]))
-    if int(jnp.max(longest)) == TOO_WIDE:
-        raise InputError(f"the crowd spreads over more than about {16.4 * cfg.cutoff:.0f} km: too wide to number the cells of "
-                         "its neighbour search")
-    if int(jnp.max(longest)) > room:
-        room = int(jnp.max(longest))
+    grown = room_for(int(jnp.max(longest)), room, p.shape[1], cfg.cutoff)
+    if grown != room:
+        room = grown
         neighbours = jax.vmap(lambda q: cell_runs(q, cfg.cutoff, room)[0])(jnp.asarray(p[:-1]))
 
     def loss(params):
