@@ -12,9 +12,11 @@ on the same frames. Targets on the 2-core machine (issue 26): 0 compilations aft
 <= 10 ms and p99 <= 3 ms with net1 and modes-3 for up to 50 people, the covariance read included.
 
     .venv/bin/python bench/stream.py [--data-dir ../shared/data/eth_ucy] [--models net1 modes-3]
-        [--seconds S] [--json PATH]
+        [--seconds S] [--low-latency [CORE]] [--json PATH]
 
---seconds cuts each recording to its first S s (default: whole).
+--seconds cuts each recording to its first S s (default: whole). --low-latency runs the loop under
+sfmnn.predict.low_latency.setup (XLA's small-loop flag; with CORE, pinned to that core), the set-up
+docs/predictor.md recommends for a robot's loop.
 """
 
 import argparse
@@ -30,6 +32,7 @@ import numpy as np
 
 from sfmnn.data.eth_ucy import SCENES, read_benchmark, scene_files
 from sfmnn.data.tracker_log import Frame, recording_log, synthetic_log
+from sfmnn.predict import low_latency
 from sfmnn.predict.predictor import Predictor
 
 FRAME_SECONDS = 0.04  # s per ETH/UCY frame id (10 ids = 0.4 s)
@@ -120,8 +123,12 @@ def main(argv=None) -> int:
     ap.add_argument("--data-dir", type=Path, default=Path("../shared/data/eth_ucy"))
     ap.add_argument("--models", nargs="+", default=["net1", "modes-3"])
     ap.add_argument("--seconds", type=float, default=None)
+    ap.add_argument("--low-latency", nargs="?", const=-1, type=int, default=None, metavar="CORE",
+                    help="run under sfmnn.predict.low_latency.setup (pinned to CORE if given)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
+    if args.low_latency is not None:
+        low_latency.setup(core=None if args.low_latency < 0 else args.low_latency)
     data_dir = args.data_dir if args.data_dir.is_dir() else None
     if data_dir is None:
         print(f"(no ETH/UCY data at {args.data_dir}: the synthetic log only)", file=sys.stderr)
@@ -139,7 +146,8 @@ def main(argv=None) -> int:
             print(f"| {name} | {log} | {s['calls']} | {s['most_people']} | {s['compilations_after_warmup']} | {s['median_ms']:.2f} | "
                   f"{s['p99_ms']:.2f} | {s['max_ms']:.2f} | {small} | {cv['median_ms']:.3f} |", flush=True)
     if args.json:
-        machine = {"python": platform.python_version(), "jax": jax.__version__, "machine": platform.machine(), "processor": platform.processor()}
+        machine = {"python": platform.python_version(), "jax": jax.__version__, "machine": platform.machine(), "processor": platform.processor(),
+                   "low_latency": args.low_latency}
         args.json.write_text(json.dumps({"machine": machine, "results": results}, indent=1))
     return 0
 

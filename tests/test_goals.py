@@ -196,6 +196,15 @@ def test_accuracy_is_strict_and_reads_times_and_fractions():
     acc = accuracy(prob, truth, length, DT)
     assert acc["accuracy_at"] == {"1.0": 0.5, "2.0": 0.5, "3.0": 0.5, "4.0": 0.5}
     assert acc["accuracy_at_fraction"] == {"0.25": 0.0, "0.5": 0.5, "0.75": 0.5}
+    # the curves credit a tie 1/m: the warm-up (every goal at its prior 1/3) sits at chance, not at 0
+    t, curve = acc["curve_time"]
+    assert acc["warmup_samples"] == 10 and t[:10] == pytest.approx(np.arange(10) * DT)
+    assert curve[:10] == [1 / 3] * 10 and curve[15:] == [0.5] * 6
+    assert curve[10:15] == pytest.approx([(1 + 1 / 3) / 2] * 5)  # run 0 right, run 1 still at its prior
+    f, by_fraction = acc["curve_fraction"]
+    assert by_fraction[0] == 1 / 3  # f = 0: both runs at their first sample, in warm-up
+    prob[1, 12, :] = [0.4, 0.4, 0.2]  # run 1's true goal tied with another for the top: half credit
+    assert accuracy(prob, truth, length, DT)["curve_time"][1][12] == (1 + 0.5) / 2
 
 
 def test_goals_report_has_the_cli_fields_and_writes_figures(tmp_path):

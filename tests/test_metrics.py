@@ -111,3 +111,19 @@ def test_weighted_lies_between_best_and_worst_mode(modes, weights):
              for metric in (metrics.ade, metrics.fde)]
     for low, mid, high in zip(best, weighted, worst):
         assert (low <= mid + 1e-9).all() and (mid <= high + 1e-9).all()
+
+
+def test_scene_mean_and_probability_checks_at_their_edges():
+    assert metrics.scene_mean([1, 2]) == 1.5 and isinstance(metrics.scene_mean([1, 2]), float)
+    with pytest.raises(InputError, match=r"^per_window must be a non-empty \(N,\) array, got shape \(0,\)$"):
+        metrics.scene_mean([])
+    predicted = np.stack([_along_x([1, 1, 1, 1]), _along_x([3, 3, 3, 3])])[None]  # two modes, 1 m and 3 m off
+    # a mode of probability 0 is allowed (non-negative, not positive); the weights are whole numbers here
+    assert [v.tolist() for v in metrics.probability_weighted(predicted, [[1, 0]], TRUTH)] == [[1.0], [1.0]]
+    with pytest.raises(InputError, match=r"^probabilities must be finite and non-negative$"):
+        metrics.probability_weighted(predicted, [[1.5, -0.5]], TRUTH)
+    # the sum to 1 is checked to 1e-6 absolute, no more and no less
+    ade, _ = metrics.probability_weighted(predicted, [[0.5, 0.5000005]], TRUTH)
+    assert ade[0] == pytest.approx(2.0, abs=1e-5)
+    with pytest.raises(InputError, match="sum to 1"):
+        metrics.probability_weighted(predicted, [[0.5, 0.500005]], TRUTH)

@@ -63,6 +63,8 @@ def test_the_readout_after_4_8_s_is_the_relaxation_in_closed_form():
     assert row["heading_after_4_8_s_deg"] == pytest.approx(math.degrees(math.atan2(v48[1], v48[0])), abs=1e-3)
     assert row["speed_after_4_8_s"] == pytest.approx(np.linalg.norm(v48), rel=1e-4)
     assert row["turn_deg"] == pytest.approx(math.degrees(theta), abs=1e-4)
+    # the values kept as logarithms read back in their own units, not inverted: tau 2 s (not 0.5), factor 0.8 (not 1.25)
+    assert row["tau_s"] == pytest.approx(tau, rel=1e-6) and row["speed_factor"] == pytest.approx(factor, rel=1e-6)
 
 
 def test_read_at_the_observation_step_is_the_rollout_itself():

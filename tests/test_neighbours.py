@@ -49,6 +49,33 @@ def test_absent_walkers_have_no_neighbours_and_are_nobody_s():
     assert int(longest) == 3  # the column of cells around walker 0 holds 0, 1 and 3
 
 
+@pytest.mark.parametrize("seed, absent", [(7, 0.2), (8, 0.5), (9, 0.9)])
+def test_absent_walkers_among_present_ones_are_skipped_exactly_as_the_brute_force_skips_them(seed, absent):
+    # absent (NaN, in one coordinate or both) walkers scattered through a crowd with close pairs, away from the origin: the present ones' sets are
+    # the brute force's over the present ones only, and every absent one has none and is nobody's
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(-6, 6, (150, 2)) + np.array([-300.0, 120.0])
+    p[1::7] = p[0::7][: len(p[1::7])] + rng.normal(0, 0.1, (len(p[1::7]), 2))
+    gone = rng.random(150) < absent
+    p[gone, 0] = np.nan
+    p[gone & (rng.random(150) < 0.5), 1] = np.nan  # some are missing one coordinate only: absent as well
+    p = p.astype(np.float32)
+    runs, longest = cell_runs(jnp.asarray(p), 1.5, 64)
+    assert int(longest) <= 64
+    sets = neighbour_sets(runs, jnp.asarray(p))
+    assert sets == _brute(p.astype(np.float64), 1.5)
+    assert all(sets[i] == set() for i in np.flatnonzero(gone)) and not set().union(*sets) & set(np.flatnonzero(gone).tolist())
+    present = np.flatnonzero(~gone)
+    alone = _brute(p[present].astype(np.float64), 1.5)  # the present walkers on their own, renumbered
+    assert [sets[i] for i in present] == [{int(present[j]) for j in row} for row in alone]
+    # the runs themselves hold no absent walker: none has a candidate and none is one, so a force summed over the runs
+    # (which need not test distances) never meets one, even where the positions are later filled in
+    who, mask = np.asarray(runs.gather(jnp.arange(150, dtype=jnp.int32))[0]), np.asarray(runs.mask)
+    assert not mask[gone].any() and not np.isin(who[mask], np.flatnonzero(gone)).any()
+    filled = np.where(np.isnan(p), np.float32(0.0), p)  # a coordinate filled in: the other may sit among the present
+    assert neighbour_sets(runs, jnp.asarray(filled)) == sets
+
+
 def test_one_walker_or_nobody_present_has_no_neighbours():
     runs, longest = cell_runs(jnp.zeros((1, 2)), 2.0, 4)
     assert neighbour_sets(runs, jnp.zeros((1, 2))) == [set()] and int(longest) == 1

@@ -291,6 +291,11 @@ def test_a_pedestrian_seen_earlier_is_read_at_everyone_s_times(net1):
     pred = net1.predict(pos)
     own = net1.predict(pos[1:, :-1], horizon=4.9)  # its own prediction, one step longer
     np.testing.assert_allclose(pred.positions[1], own.positions[0, 1:], atol=1e-5)
+    np.testing.assert_allclose(pred.positions[0], net1.predict(pos[:1]).positions[0], atol=1e-5)  # the one seen at t0 as alone
+    modes = Predictor.from_pretrained("modes-3")
+    both, late = modes.predict(pos), modes.predict(pos[1:, :-1], horizon=4.9)
+    np.testing.assert_allclose(both.mode_paths[1], late.mode_paths[0, :, 1:], atol=1e-5)  # every mode of the late one
+    np.testing.assert_allclose(both.mode_paths[0], modes.predict(pos[:1]).mode_paths[0], atol=1e-5)
     stale = pos.copy()
     stale[1, -4:] = np.nan
     pred = Predictor(net1.model, max_gap=0.25).predict(stale)

@@ -22,7 +22,23 @@ def test_quick_reproduction_writes_a_complete_report(tmp_path, capsys, monkeypat
     for section in ("## 1. Synthetic datasets", "## 2. Training", "## 3. What the weights mean", "## 4. Force validation",
                     "## 5. Multi-goal", "## 6. ETH/UCY benchmark", "## 7. Beyond the paper: a crowd"):
         assert section in report
-    assert "Not run: no ETH/UCY data folder given" in report  # without data, a note says how to get it
+    assert report.splitlines()[0] == ("# sfmnn reproduction of the paper: quick run (reduced datasets and epochs), "
+                                      "synthetic sections only (Table I needs the ETH/UCY data: section 6)")
+    section6 = report[report.index("## 6."):report.index("## 7.")]
+    assert "Not run" not in report and "(full run)" not in report  # without data, section 6 says how to get it
+    assert "```sh\nsfmnn data download eth-ucy DATA\n" f"sfmnn reproduce --out {out} --quick --data-dir DATA\n```" in section6
+    assert "`sfmnn evaluate eth-ucy --data-dir DATA --paper-model models/net1-paper.safetensors" in section6
+    # Net2's validation MSE explained by its own samples: the same MSE as training measured, most of it after waypoint switches
+    net2 = summary["models"]["net2"]
+    switches = net2["val_mse_at_switches"]
+    assert switches["mse"] == pytest.approx(net2["val_mse"], rel=1e-4)
+    assert switches["share_error"] > 2 * switches["share_samples"] and switches["mse_elsewhere"] < switches["mse"]
+    assert (f"Why net2's validation MSE ({switches['mse']:.3g}) is {switches['mse'] / 1.2e-3:.1f} times the paper's 0.0012: "
+            "the waypoint switches.") in report
+    assert f"carry {100 * switches['share_error']:.0f}% of the squared error" in report
+    assert "the first second (shaded) is the filter's warm-up: every goal keeps its prior, so the curves sit at chance, 1/K" in report
+    tau = summary["models"]["net1"]["readout"]["tau"]
+    assert "tau is the network's reading, not a walker's relaxation time." in report and f"net1 {tau:.3g} s here" in report
     assert "- net1: what a prediction feels is the acceleration along the motion (v_d(s) - s) / tau: 0.1->" in report
     for image in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report):
         assert (out / image).read_bytes()[:4] == (b"GIF8" if image.endswith(".gif") else b"\x89PNG")
@@ -31,6 +47,62 @@ def test_quick_reproduction_writes_a_complete_report(tmp_path, capsys, monkeypat
     assert all((out / "models" / f"{name}.safetensors").exists() for name in summary["models"])
     assert summary["datasets"]["cross"]["sims"] == 300 and summary["table"] is None
     assert json.loads((out / "summary.json").read_text())["models"]["net1"]["command"].startswith("sfmnn train net1")
+
+
+def test_a_wrong_data_folder_stops_reproduce_before_any_work(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["reproduce", "--out", str(out), "--quick", "--data-dir", str(tmp_path / "missing")]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "missing (from --data-dir) not found" in err and not out.exists()
+
+
+@pytest.mark.parametrize("quick, table, words", [
+    (True, False, "quick run (reduced datasets and epochs), synthetic sections only (Table I needs the ETH/UCY data: section 6)"),
+    (False, False, "full run (the paper's datasets and epochs), synthetic sections only (Table I needs the ETH/UCY data: section 6)"),
+    (False, True, "full run (the paper's datasets and epochs), every section"),
+])
+def test_the_title_says_what_was_run(quick, table, words):
+    assert reproduce.title(quick, table) == f"# sfmnn reproduction of the paper: {words}"
+
+
+def test_the_open_loop_figure_marks_the_observed_second(models, monkeypatch, tmp_path):
+    from sfmnn.data.simulate import SimConfig, simulate
+    from sfmnn.experiments import plots
+    from sfmnn.learn.features import WINDOW
+    from sfmnn.world.scenes import make_scene
+
+    data = simulate(make_scene("cross"), SimConfig(sims=6, seed=1))
+    figures = []
+    monkeypatch.setattr(plots, "save_figure", lambda fig, path: figures.append(fig))
+    plots.plot_open_loop(models["net2"], data, range(6), tmp_path / "o.png", steps=20)
+    (ax,) = figures[0].axes
+    observed = [line for line in ax.lines if line.get_gid() == "observed"]
+    assert len(observed) == 6
+    for line, run in zip(observed, range(6)):
+        np.testing.assert_array_equal(line.get_xydata(), data.positions[run, :WINDOW])  # exactly the first 1 s of each run
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["observed (1 s)", "predicted", "simulated"]
+    predicted = [line for line in ax.lines if line.get_linestyle() == "-" and line.get_gid() is None and len(line.get_xydata()) == 21]
+    assert all(np.array_equal(p.get_xydata()[0], data.positions[r, WINDOW - 1]) for p, r in zip(predicted, range(6)))  # from "now"
+
+
+def test_waypoint_switch_mse_splits_the_validation_error(monkeypatch):
+    """A model answering 0 everywhere: its MSE is the targets' mean square, and the two parts add up to it."""
+    from types import SimpleNamespace
+
+    from sfmnn.data.simulate import SimConfig, simulate
+    from sfmnn.data.synthetic import VAL
+    from sfmnn.experiments.readout_notes import waypoint_switch_mse
+    from sfmnn.world.scenes import make_scene
+
+    data = simulate(make_scene("cross"), SimConfig(sims=20, seed=2))
+    zero = SimpleNamespace(config=SimpleNamespace(target="accel"), predict=lambda x: np.zeros((len(x.e_d), 2)))
+    r = waypoint_switch_mse(zero, data)
+    runs = data.runs(VAL)
+    a = (data.a_o + data.a_w)[runs]
+    valid = [a[i, 9 : data.length[run]] for i, run in enumerate(runs)]  # every t with a full 10-sample window
+    assert r["mse"] == pytest.approx(np.mean(np.concatenate(valid) ** 2), rel=1e-5)
+    near = r["share_samples"]
+    assert 0 < near < 0.3 and r["share_error"] * r["mse"] + (1 - near) * r["mse_elsewhere"] == pytest.approx(r["mse"], rel=1e-9)
 
 
 LENGTHS = {s: [12, 25] for s in SCENES}  # schoeller: 3 + 16 windows a scene, sgan: 0 + 6

@@ -9,6 +9,8 @@ import pytest
 import sfmnn
 from sfmnn.data.tracker_log import ROS_EPOCH, Frame, synthetic_log
 from sfmnn.errors import InputError
+from sfmnn.predict import histories
+from sfmnn.predict.histories import resample_frames, resample_grid
 from sfmnn.predict.predictions_io import robot_at
 from sfmnn.predict.stream import people_buckets
 
@@ -48,24 +50,47 @@ def _walk(n_frames, people, rate=10.0, speed=1.3, start=ROS_EPOCH):
             for k in range(n_frames)]
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_resampling_shared_frames_equals_resampling_each_track(seed):
+    """The stream's resampling (frames shared by every track, NaN where a track was not detected)
+    gives exactly what the Predictor's resampling of each track's own detections gives: jittered
+    stamps near 1.7e9 s, tracks appearing late, leaving early, dropping out, seen once."""
+    rng = np.random.default_rng(seed)
+    n, length, g = 12, 40, 33
+    stamps = ROS_EPOCH + np.cumsum(rng.uniform(0.06, 0.14, length))
+    pos = np.cumsum(rng.normal(0.1, 0.05, (n, length, 2)), axis=1)
+    seen = rng.uniform(size=(n, length)) > 0.3
+    seen[0], seen[1], seen[1, -1], seen[2, :30] = True, False, True, False  # always seen, seen once at the end, appearing late
+    seen[3, 25:] = False  # left early
+    pos[~seen] = np.nan
+    last = np.array([stamps[np.flatnonzero(row)[-1]] for row in seen])
+    order = np.argsort(~seen, axis=1, kind="stable")  # each track's detections first, in time order
+    sorted_pos = np.take_along_axis(pos, order[..., None], axis=1)
+    expected = resample_grid(stamps[order], sorted_pos, seen.sum(1), last, np.zeros((n, 2)), 0.1, g)
+    np.testing.assert_array_equal(resample_frames(stamps, pos, last, 0.1, g), expected)
+    assert np.isnan(expected[1, :-1]).all() and np.isfinite(expected[0]).all()
+
+
 def test_people_buckets_are_the_predictors_padded_sizes():
     assert people_buckets(1) == [1]
     assert people_buckets(8) == [1, 8]
     assert people_buckets(9) == [1, 8, 16]
     assert people_buckets(50) == [1, 8, 16, 32, 64]
+    assert people_buckets(100) == [1, 8, 16, 32, 64, 128]
 
 
 @pytest.mark.parametrize("name, goals, robot", [("net1", 0, True), ("modes-3", 0, False), ("net2", 3, False)])
 def test_after_warmup_a_replayed_log_compiles_nothing(name, goals, robot, compilations):
     """A 25 s log with up to 10 people who appear, leave, turn, stop and drop out, 3 cm noise, stamps
     near 1.7e9 s: after `warmup(10)` not one compilation inside the loop (the stall of issue 26 was a
-    compilation per new dropout length)."""
+    compilation per new dropout length), nor a new map of the state estimate (each costs a Kalman
+    filter run: a tail of the loop's latency)."""
     predictor = sfmnn.Predictor.from_pretrained(name)
     log = synthetic_log(25.0, 10, seed=3, dropout_rate_hz=0.2)
     stream = predictor.stream(history=3.2)
     gs = np.array([[10.0, 0.0], [0.0, 10.0], [-10.0, 0.0]]) if goals else None
     stream.warmup(10, goals=goals, robot=robot)
-    before = compilations.count
+    before, maps = compilations.count, set(histories._MATRICES)
     statuses = set()
     lags = 0
     for k, frame in enumerate(log):
@@ -78,8 +103,27 @@ def test_after_warmup_a_replayed_log_compiles_nothing(name, goals, robot, compil
         statuses.update(pred.status.tolist())
         lags += int((pred.status == "ok").sum() > 0 and len(pred.ids) > len(frame.ids))
     assert compilations.count == before, f"{compilations.count - before} compilations inside the loop"
+    assert set(histories._MATRICES) == maps  # and the state estimate's maps were all built in the warm-up
     assert lags > 10  # the log really had people missing from frames while still tracked
     assert "ok" in statuses and statuses & {"padded", "goal_unknown"}  # people who just appeared among them
+
+
+def test_a_site_learning_inside_the_loop_compiles_nothing_after_warmup(net1, compilations):
+    """With a site (sfmnn.Site), the stream teaches it every track that ends and predicts with its
+    destinations, whose number grows as it learns (padded to 4, 8, 12): `warmup` compiles each."""
+    site = sfmnn.Site(min_count=1, radius=1.0)
+    stream = net1.stream(history=3.2, max_gap=1.0, site=site)
+    log = synthetic_log(40.0, 10, seed=5, dropout_rate_hz=0.2)
+    stream.warmup(10)
+    before, counts, maps = compilations.count, set(), set(histories._MATRICES)
+    for frame in log:
+        stream.update(frame.stamp, frame.ids, frame.positions)
+        pred = stream.predict()
+        assert np.isfinite(pred.covariance).all()
+        counts.add(0 if pred.goal_probs is None else pred.goal_probs.shape[1] - 1)
+    assert compilations.count == before, f"{compilations.count - before} compilations inside the loop"
+    assert set(histories._MATRICES) == maps
+    assert 0 in counts and max(counts) > 4  # the site learned destinations, past the first padding
 
 
 def test_the_stream_is_predict_on_the_same_samples(net1):

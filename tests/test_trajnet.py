@@ -121,6 +121,49 @@ def test_col_i_and_col_ii_count_scenes_with_a_collision(tmp_path):
     assert result["ade"] == pytest.approx(0.0, abs=1e-9)
 
 
+def test_a_converted_scene_has_exactly_its_20_frames_and_every_full_window_is_one(tmp_path):
+    # a hand-made benchmark file (frame step 10): pedestrian 1 on 25 rows has 25 - 20 + 1 = 6 windows of 8 observed and
+    # 12 future steps, pedestrian 2 on 20 rows (from frame 50) has 1; each scene is 20 frames, 0.4 s apart, its own
+    (tmp_path / "zara1" / "test").mkdir(parents=True)
+    rows = [(10 * f, 1, 0.4 * f + 3.0, -2.0) for f in range(25)] + [(10 * f + 50, 2, 1.0, 0.5 * f) for f in range(20)]
+    (tmp_path / "zara1" / "test" / "a.txt").write_text("\n".join(f"{f}\t{p}\t{x}\t{y}" for f, p, x, y in sorted(rows)) + "\n")
+    (scenes,) = read_trajnet(eth_ucy_to_ndjson(tmp_path, "zara1", "test", tmp_path / "z.ndjson")).values()
+    assert len(scenes) == 7
+    assert [(int(s.frames[0]), int(s.frames[-1]), len(s.frames)) for s in scenes] == [(10 * k, 10 * k + 190, 20) for k in range(6)] + [(50, 240, 20)]
+    assert all(s.fps == pytest.approx(2.5) for s in scenes)
+    for k, scene in enumerate(scenes[:6]):  # the primary's own rows, in order
+        np.testing.assert_allclose(scene.positions[:, 0], [(0.4 * f + 3.0, -2.0) for f in range(k, k + 20)])
+    np.testing.assert_allclose(scenes[6].positions[:, 0], [(1.0, 0.5 * f) for f in range(20)])
+
+
+def test_a_partly_observed_neighbour_is_not_predicted_but_its_true_path_still_counts(tmp_path):
+    """Scene 0: neighbour 2 appears at the 5th observed frame and walks 0.15 m beside the primary from then on; it is
+    not fully observed, so the method is not asked about it (Col-I: none) but its true path collides (Col-II).
+    Scene 1: neighbour 4, fully observed 3 m away, is asked about; neighbour 5 walks beside the primary only on the
+    last 3 future frames (NaN before): Col-II counts it on the frames it has. The method predicts every row it is
+    given straight on beside the primary, so a row it was given for neighbour 2 would collide."""
+    tracks = []
+    for f in range(21):
+        tracks += [(f, 1, 0.4 * f + 7.0, -3.0)] + ([(f, 2, 0.4 * f + 7.0, -2.85)] if f >= 4 else [])
+        tracks += [(100 + f, 3, 0.4 * f, 5.0), (100 + f, 4, 0.4 * f, 8.0)] + ([(100 + f, 5, 0.4 * f, 5.1)] if f >= 18 else [])
+    scenes = [{"id": k, "p": p, "s": 100 * k, "e": 100 * k + 20, "fps": 2.5} for k, p in enumerate((1, 3))]
+    path = write_ndjson(tmp_path / "partly.ndjson", scenes, tracks)
+    asked = []
+
+    def beside(observed, dt, scene):
+        asked.append(len(observed))
+        step = observed[0, -1] - observed[0, -2]
+        primary = observed[0, -1] + step * np.arange(1, 13)[:, None]
+        return np.stack([primary] + [primary + [0.0, 0.15]] * (len(observed) - 1))
+
+    scores = evaluate_trajnet(read_trajnet(path), {"m": beside})
+    assert asked == [1, 2]  # scene 0: the primary alone; scene 1: the primary and neighbour 4
+    result = scores["overall"]["m"]
+    assert result["n"] == 2 and result["ade"] == pytest.approx(0.0, abs=1e-9)
+    assert result["col_i"] == pytest.approx(50.0)  # scene 1 only: the prediction of neighbour 4 is put beside
+    assert result["col_ii"] == pytest.approx(100.0)  # neighbour 2's true path (scene 0), neighbour 5's last frames (1)
+
+
 @pytest.mark.skipif(not DATA.exists(), reason="needs ../shared/data/eth_ucy")
 def test_cv_on_converted_eth_ucy_is_the_eth_ucy_evaluator_s_cv(tmp_path):
     scenes = ("eth", "hotel", "zara1")

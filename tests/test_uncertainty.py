@@ -14,7 +14,7 @@ from sfmnn.experiments.calibration import WindowErrors, coverage, fit_motion_noi
 from sfmnn.predict.predictions_io import json_data
 from sfmnn.predict.predictor import Predictor
 from sfmnn.predict.state_estimate import TrackingNoise, kalman_filter
-from sfmnn.predict.uncertainty import MotionNoise, ellipse_scale, headings, position_covariance, sds, state_variance
+from sfmnn.predict.uncertainty import MotionNoise, covariance_components, ellipse_scale, headings, position_covariance, sds, state_variance
 
 NOISE = MotionNoise(0.2, 1.3, 0.4, 0.1, 1.5, 0.8, (1.0,), (1.0,))  # a Gaussian
 MIXED = MotionNoise(0.2, 1.3, 0.4, 0.1, 1.5, 0.8, (0.2, 0.5, 0.3), (0.1, 0.6, 1.8))
@@ -41,6 +41,22 @@ def test_covariance_is_the_heading_frame_rotated():
     f = MIXED.variance_factor  # a scale mixture's covariance is its second moment
     np.testing.assert_allclose(position_covariance(np.array([[[3.0, 0.0]]]), np.zeros((1, 2)), np.array([[1.5, 0.0]]), state, [2.0], MIXED),
                                f * east, rtol=1e-12)
+
+
+def test_paths_sharing_a_pedestrian_s_state_are_each_its_own_covariance():
+    """covariance_components' per-pedestrian form (the state and time ahead given once for its m
+    paths, as for goals and modes) equals the per-path form with everything repeated, exactly, with
+    lags and a pedestrian never seen."""
+    rng = np.random.default_rng(4)
+    n, m, h = 5, 3, 12
+    flat = rng.normal(size=(h, 2, n * m)).cumsum(0)
+    origin, velocity, state = rng.normal(size=(2, n)), rng.normal(size=(2, n)), np.abs(rng.normal(size=(3, n)))
+    state[:, 2] = np.nan
+    ahead = 0.4 * np.arange(1, h + 1)[:, None] + np.array([0.0, 0.3, 0.0, 0.1, 0.0])[None]
+    each = np.repeat
+    per_path = covariance_components(flat, each(origin, m, 1), each(velocity, m, 1), each(state, m, 1), each(ahead, m, 1), NOISE)
+    np.testing.assert_array_equal(covariance_components(flat, origin, velocity, state, ahead, NOISE, m), per_path)
+    assert np.isnan(per_path[..., 2 * m : 3 * m]).all() and np.isfinite(np.delete(per_path, np.s_[2 * m : 3 * m], -1)).all()
 
 
 def test_state_variance_is_the_spread_of_the_filters_extrapolation():
@@ -135,6 +151,39 @@ def test_coverage_of_the_true_model_is_its_own():
         assert abs(row["gaussian 1 sigma"] - 64.8) < 1.5
     wide = coverage(synthetic_errors(NOISE, 20000, seed=2), MotionNoise(0.4, 1.3, 0.4, 0.2, 1.5, 0.8, (1.0,), (1.0,)))
     assert all(row["1 sigma"] > 55 for row in wide.values())  # twice the sds: over-covers
+
+
+def test_each_reported_time_is_read_at_its_own_step_of_the_horizon():
+    # 12 steps of 0.4 s; step k (0-based) has k + 1 windows scored, and only the window k walks 10 m off (outside
+    # every ellipse): the count says which step each reported time was read at (1.2 s: 3rd, 2.4 s: 6th, 4.8 s: 12th),
+    # and the share inside the ellipses is (k + 1 - 1) / (k + 1) of it
+    n, h = 12, 12
+    mask = np.arange(n)[:, None] <= np.arange(h)[None]
+    along = np.where(np.eye(n, h, dtype=bool), 10.0, 0.0)
+    errors = WindowErrors(along, np.zeros((n, h)), mask, np.full((n, h), 1e-4), np.full(n, 1.0), 0.4 * np.arange(1, h + 1))
+    cov = coverage(errors, NOISE)
+    assert list(cov) == ["1.2 s", "2.4 s", "4.8 s"]
+    assert [cov[t]["n"] for t in cov] == [3, 6, 12]
+    for t, k in (("1.2 s", 2), ("2.4 s", 5), ("4.8 s", 11)):
+        for name in ("1 sigma", "2 sigma", "gaussian 1 sigma", "gaussian 2 sigma"):
+            assert cov[t][name] == pytest.approx(100 * k / (k + 1)), (t, name)
+
+
+def test_a_pedestrian_last_seen_before_t0_has_its_own_covariance_one_step_further():
+    # walker 1's last detection is missing: at t0 it has been unseen for 0.1 s, so at t0 + t its covariance is the one
+    # its own history (ending 0.1 s earlier) gives at t + 0.1 s, to rounding; the walker seen at t0 shifts nothing
+    from test_predictor import SPEED, hand_model
+
+    k = np.arange(10)[:, None] * 0.1
+    walkers = np.stack([np.concatenate([3.0 + k * SPEED, 1.0 + k * 0.0], -1), np.concatenate([-5.0 + k * 0.0, 60.0 - k * SPEED], -1)])
+    walkers[1, -1] = np.nan
+    predictor = Predictor(hand_model("net1"))
+    both = predictor.predict(walkers, dt=0.1)
+    alone = predictor.predict(walkers[1:, :-1], dt=0.1)
+    assert both.t0 == pytest.approx(alone.t0 + 0.1)
+    np.testing.assert_allclose(both.covariance[1, :-1], alone.covariance[0, 1:], rtol=1e-12, atol=1e-14)
+    assert np.abs(both.covariance[1] - alone.covariance[0]).max() > 0.05  # not the same step: the lag counts
+    np.testing.assert_allclose(both.covariance[0], predictor.predict(walkers[:1], dt=0.1).covariance[0], rtol=1e-12, atol=1e-14)
 
 
 def test_predictor_gives_a_covariance_per_position_and_per_goal():

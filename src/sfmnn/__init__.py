@@ -1,7 +1,9 @@
 """sfmnn: pedestrian motion prediction with a neural network wired as the Social Force Model.
 
 The public names: the Predictor (for planners), the error types, what a user needs to simulate,
-train, save and load a model, and tracks_from_table (a tracker's log to the Predictor's arrays). All
+train, save and load a model, tracks_from_table (a tracker's log to the Predictor's arrays), the
+evaluators evaluate_eth_ucy and evaluate_trajnet (one's own predictor scored beside ours), and Site (a
+place's destinations learned from the tracks seen there; SiteModel is the same class). All
 but the errors are imported on first use, so `import sfmnn` stays light (no jax). Everything else
 lives on its floor (docs/architecture.md): sfmnn.world, sfmnn.data, sfmnn.learn, sfmnn.predict,
 sfmnn.experiments.
@@ -23,6 +25,10 @@ _LAZY = {
     "simulate": "sfmnn.data.simulate",
     "make_scene": "sfmnn.world.scenes",
     "tracks_from_table": "sfmnn.predict.predictions_io",
+    "evaluate_eth_ucy": "sfmnn.experiments.evaluation",
+    "evaluate_trajnet": "sfmnn.experiments.evaluation",
+    "Site": "sfmnn.predict.site",
+    "SiteModel": "sfmnn.predict.site",
 }
 
 __all__ = ["DataFileError", "InputError", "SfmnnError", "__version__", *_LAZY]
@@ -46,6 +52,10 @@ def __getattr__(name):
         from sfmnn.world import scenes as module
     elif name == "tracks_from_table":
         from sfmnn.predict import predictions_io as module
+    elif name in ("evaluate_eth_ucy", "evaluate_trajnet"):
+        from sfmnn.experiments import evaluation as module
+    elif name in ("Site", "SiteModel"):
+        from sfmnn.predict import site as module
     else:
         raise AttributeError(f"module 'sfmnn' has no attribute {name!r}")
     return getattr(module, name)

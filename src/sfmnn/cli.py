@@ -43,14 +43,23 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _progress(args, total: int, desc: str, unit: str = "run", initial: int = 0):
-    """A tqdm bar on stderr when stdout is a terminal and --quiet is not given; returns (update, close)."""
+def _progress(args, total: int, desc: str, unit: str = "run", initial: int = 0, on_first_update: bool = False):
+    """A tqdm bar on stderr when stdout is a terminal and --quiet is not given; returns (update, close).
+    on_first_update: the bar appears with the first update (after the messages of what came before it)."""
     if args.quiet or not sys.stdout.isatty():
         return (lambda k=1: None), (lambda: None)
     from tqdm import tqdm
 
-    bar = tqdm(total=total, initial=initial, desc=desc, unit=unit, file=sys.stderr, leave=False)
-    return bar.update, bar.close
+    bars = []
+
+    def bar():
+        if not bars:
+            bars.append(tqdm(total=total, initial=initial, desc=desc, unit=unit, file=sys.stderr, leave=False))
+        return bars[0]
+
+    if not on_first_update:
+        bar()
+    return (lambda k=1: bar().update(k)), (lambda: bars and bars[0].close())
 
 
 def _emit(args, obj: dict, text: str) -> None:
@@ -445,7 +454,12 @@ def _evaluate_trajnet(args) -> None:
                     for name, p in models.items() if isinstance(p, Predictor)}
     if args.modes:
         methods |= {f"SFM-NN {name}": predictor_modes_method(Predictor.from_pretrained(name)) for name in ("modes-3", "modes-20")}
-    result = evaluate_trajnet(files, methods)
+    update, close = _progress(args, len(methods) * sum(len(scenes) for scenes in files.values()), "evaluate trajnet",
+                              unit="scene", on_first_update=True)
+    try:
+        result = evaluate_trajnet(files, methods, progress=update)
+    finally:
+        close()
     table = markdown_table(result)
     if args.out:
         from sfmnn.files import atomic_write
@@ -456,13 +470,20 @@ def _evaluate_trajnet(args) -> None:
 
 
 def cmd_evaluate(args) -> None:
+    if args.benchmark == "trajnet" and args.protocol in ("online", "sgan-online"):
+        raise InputError(f"--protocol {args.protocol} is for sfmnn evaluate eth-ucy (trajnet's online protocol is not built yet)")
     if args.benchmark == "trajnet":
         return _evaluate_trajnet(args)
     if args.data is not None:
         raise InputError("--data is for sfmnn evaluate trajnet; ETH/UCY takes --data-dir")
     if args.joint or args.social is not None:
         raise InputError("--joint and --social are for sfmnn evaluate trajnet (the ETH/UCY table predicts each window alone)")
+    if args.protocol in ("online", "sgan-online"):
+        return _evaluate_online(args)
+    if args.still_speed is not None:
+        raise InputError("--still-speed is for the online protocols (--protocol online or sgan-online)")
     from sfmnn.data.download import resolve_data_dir
+    from sfmnn.data.eth_ucy import SCENES
     from sfmnn.experiments.benchmark import PAPER_TABLE, check_eth_ucy, evaluate_eth_ucy, markdown_table, write_tables
     from sfmnn.experiments.learned_baselines import FitConfig
     from sfmnn.experiments.mode_methods import ModeTableConfig, mode_methods
@@ -488,7 +509,13 @@ def cmd_evaluate(args) -> None:
     if args.modes:
         methods |= mode_methods(data_dir, args.protocol, ModeTableConfig(), cache=cache, log=say)
     answers = {} if args.out and args.modes else None  # what the mode columns answered, for their figures
-    result = evaluate_eth_ucy(data_dir, methods, protocol=args.protocol, eth_true_time=args.eth_true_time, answers=answers, log=say)
+    update, close = _progress(args, len(methods) * len(SCENES), f"evaluate eth-ucy ({args.protocol}, {len(SCENES)} scenes)",
+                              unit="column", on_first_update=True)  # a column on a scene a step, after the trainings' messages
+    try:
+        result = evaluate_eth_ucy(data_dir, methods, protocol=args.protocol, eth_true_time=args.eth_true_time, answers=answers,
+                                  log=say, progress=update)
+    finally:
+        close()
     if args.out:
         write_tables(result, args.out)
         if answers is not None:
@@ -497,6 +524,37 @@ def cmd_evaluate(args) -> None:
             mode_figures(answers, args.protocol, args.out)
     _emit(args, result | {"reference": {"source": "paper Table I (quoted, not measured)", "table": PAPER_TABLE}},
           markdown_table(result))
+
+
+def _evaluate_online(args) -> None:
+    """sfmnn evaluate eth-ucy --protocol online | sgan-online: the causal replay with site destinations (docs/site.md)."""
+    from sfmnn.data.download import resolve_data_dir
+    from sfmnn.experiments.benchmark import check_eth_ucy
+    from sfmnn.experiments.mode_methods import ModeTableConfig, mode_methods
+    from sfmnn.experiments.online import PROTOCOLS, evaluate_online, markdown_online
+    from sfmnn.experiments.per_scene import train_per_scene
+    from sfmnn.files import atomic_write
+    from sfmnn.learn.model import load_model
+    from sfmnn.predict.predictor import Predictor
+
+    data_dir = resolve_data_dir(args.data_dir)
+    windows = PROTOCOLS[args.protocol]
+    check_eth_ucy(data_dir, windows, splits=("test", "train", "val") if args.modes else ("test",))
+    say = None if args.quiet or args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    model = load_model(args.model[0], expect="net1") if args.model else None
+    options = {} if args.still_speed is None else {"still_speed": args.still_speed}
+    predictor = Predictor(model, **options) if model is not None else Predictor.from_pretrained("net1", **options)
+    extra = {}
+    if args.modes:  # the leave-one-out one-mode model and CV-S@3, trained (or read from the cache) first
+        cache = args.cache or (args.out / "models" if args.out else None)
+        extra = mode_methods(data_dir, windows, ModeTableConfig(columns=("SFM-NN real", "CV-S@3")), cache=cache, log=say)
+        train_per_scene(extra, ("eth", "hotel", "univ", "zara1", "zara2"), None, say)
+    result = evaluate_online(data_dir, predictor, args.protocol, extra=extra, log=say)
+    text = markdown_online(result)
+    if args.out:
+        atomic_write(args.out / f"table_{args.protocol}.md", text.encode())
+        atomic_write(args.out / f"table_{args.protocol}.json", json.dumps(result, sort_keys=True, indent=1).encode())
+    _emit(args, result, text)
 
 
 def cmd_calibrate(args) -> None:
@@ -545,6 +603,29 @@ def _points(text: str | None, what: str):
     return pts
 
 
+def cmd_site(args) -> None:
+    """sfmnn site learn: a place's destinations from a tracker's log (sfmnn.Site, docs/site.md)."""
+    import numpy as np
+
+    from sfmnn.files import check_writable
+    from sfmnn.predict.predictions_io import read_histories
+    from sfmnn.predict.site import Site
+
+    check_writable(args.out)
+    site = Site.load(args.site) if args.site else Site(time_scale=args.time_scale)
+    units = {"time_unit": args.time_unit, "length_unit": args.length_unit}
+    tracks = read_histories(args.input, history=None, frame_seconds=args.frame_seconds, **units)
+    ends = np.nanmax(np.where(np.isfinite(tracks.times), tracks.times, -np.inf), axis=1)
+    learned = sum(site.add_track(tracks.times[i], tracks.positions[i]) for i in np.argsort(ends, kind="stable"))
+    site.save(args.out)
+    d = site.destinations()
+    text = (f"{len(tracks.ids)} tracks read, {learned} taught the site (the others travelled less than {site.config.min_travel:g} m); "
+            f"{len(d.points)} destinations -> {args.out}")
+    _emit(args, {"tracks": int(len(tracks.ids)), "learned": int(learned), "out": str(args.out),
+                 "destinations": [{"x": float(p[0]), "y": float(p[1]), "count": float(c), "spread_m": float(sp)}
+                                  for p, c, sp in zip(d.points, d.counts, d.spread)]}, text)
+
+
 def cmd_predict(args) -> None:
     from sfmnn.files import check_writable
     from sfmnn.learn.social import load_social
@@ -581,9 +662,14 @@ def cmd_predict(args) -> None:
             robot = robot_at(*robot, at, t0)
         except InputError as e:  # which file
             raise InputError(f"--robot {args.robot}: {e}") from None
+    site = None
+    if args.site is not None:
+        from sfmnn.predict.site import Site
+
+        site = Site.load(args.site)
     pred = predictor.predict(histories.positions, times=histories.times, walls=walls, goals=goals,
                              horizon=args.horizon, step=args.step, joint=args.joint, robot=robot,
-                             robot_radius=args.robot_radius)
+                             robot_radius=args.robot_radius, site=site)
     counts = {s: int((pred.status == s).sum()) for s in sorted(set(pred.status.tolist()))}
     text = (f"{_plural(len(histories), 'pedestrian')}, {_plural(int(pred.positions.shape[1]), 'step')}"
             f" ({', '.join(f'{k} {v}' for k, v in counts.items())})")
@@ -749,13 +835,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("benchmark", choices=["eth-ucy", "trajnet"], help="which benchmark: eth-ucy (the paper's Table I) or trajnet (TrajNet++ files)")
     p.add_argument("--data-dir", help="ETH/UCY folder (layout <scene>/<split>/*.txt; default: $SFMNN_DATA_DIR)")
     p.add_argument("--data", type=Path, help="trajnet: a TrajNet++ .ndjson file or a folder of them")
-    p.add_argument("--protocol", choices=["schoeller", "sgan"], default="schoeller",
-                   help="schoeller: windows with >= 2 future steps, scored where present (default, the paper's); sgan: full 12-step futures")
+    p.add_argument("--protocol", choices=["schoeller", "sgan", "online", "sgan-online"], default="schoeller",
+                   help="schoeller: windows with >= 2 future steps, scored where present (default, the paper's); sgan: full 12-step futures; "
+                   "online, sgan-online: those windows replayed causally with site-learned destinations (eth-ucy; docs/site.md)")
     p.add_argument("--model", type=Path, action="append", help="a net1 model file, one column each (repeatable), "
                    "answered by the Predictor as for users; default: the recipes net1-paper and net1, trained now (about 20 s)")
     p.add_argument("--paper-model", type=Path, action="append", help="a net1 model file rolled out from the paper's input "
                    "(the last 0.9 s resampled, no state estimate), one column each (repeatable)")
     p.add_argument("--learned", default="both", help="FF/LSTM trainings: synthetic, loo, both (default) or none")
+    p.add_argument("--still-speed", type=float, help="online protocols: the Predictor's still_speed, m/s (default its 0.2; docs/site.md)")
     p.add_argument("--eth-true-time", action="store_true", help="ETH at its true 0.667 s per step instead of the benchmark's 0.4 s")
     p.add_argument("--out", type=Path, help="write table_<protocol>.md and .csv here (trained baselines go to OUT/models)")
     p.add_argument("--cache", type=Path, help="folder for trained FF/LSTM baselines (default OUT/models)")
@@ -782,6 +870,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise", type=float, default=0.0, help="m, sd of Gaussian observation noise (default 0)")
     p.add_argument("--out", type=Path, required=True, help="folder for the figures")
 
+    p = command("site", cmd_site, "learn a place's destinations from a tracker's log (for sfmnn predict --site)")
+    p.add_argument("action", choices=["learn"], help="learn: read tracks, write a site file")
+    p.add_argument("--input", type=Path, required=True, help="tracks: *.csv with a header t or frame, id, x, y; else ETH/UCY text (frame id x y)")
+    p.add_argument("--out", type=Path, required=True, help="the site file to write (*.sfmnn)")
+    p.add_argument("--site", type=Path, help="a site file to continue learning from (default: a new site)")
+    p.add_argument("--time-scale", type=float, default=3600.0, help="s: destinations nobody uses fade on this time scale (default 3600)")
+    p.add_argument("--time-unit", choices=["s", "ms", "us", "ns"], default="s", help="unit of the t column (default s)")
+    p.add_argument("--length-unit", choices=["m", "cm", "mm"], default="m", help="unit of x and y (default m)")
+    p.add_argument("--frame-seconds", type=float, default=0.04, help="s per frame number when the time column is frame (default 0.04)")
+
     p = command("predict", cmd_predict, "predict where pedestrians walk next, from a CSV (t|frame,id,x,y) or an ETH/UCY text file; "
                 "the predictions are in m and s (the input's units: --time-unit, --length-unit)")
     p.add_argument("--model", default="net1", help="a shipped model (net1, net2, modes-3, modes-20) or a model file (default net1)")
@@ -801,6 +899,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--horizon", type=float, default=4.8, help="s ahead (default 4.8)")
     p.add_argument("--step", type=float, default=0.1, help="s between predicted positions (default 0.1)")
     p.add_argument("--goals", help="candidate goals 'x,y;x,y' m (net2: per-goal paths and probabilities)")
+    p.add_argument("--site", type=Path, help="a site file (sfmnn site learn): its destinations as goal hypotheses (net1)")
     p.add_argument("--walls", help="wall segments as end-point pairs 'x0,y0;x1,y1;...' m (net2)")
     p.add_argument("--joint", action="store_true", help="predict everyone together: each reacts to the others' predicted paths")
     p.add_argument("--robot", type=Path, help="the robot's planned path, CSV t,x,y (or frame,x,y) in the input's time base: "

@@ -11,7 +11,9 @@ ambiguous. Observations are the simulated positions plus optional Gaussian noise
 
 Accuracy: the fraction of runs whose true goal is strictly the most probable, after the observation at
 t s since the start, or at a fraction f of the run's duration (sample round(f (length - 1))); once a
-run has ended its last estimate stands. Multimodal scores: at each t in TIMES, every run with a future
+run has ended its last estimate stands. The curves drawn credit a run whose true goal ties with m - 1
+others for the top 1/m (a pick among them at random): during the warm-up, when every goal keeps its
+prior 1/K, they sit at chance 1/K instead of 0. Multimodal scores: at each t in TIMES, every run with a future
 predicts the horizon per goal; ADE/FDE (m, over the steps the run still has) of the trajectory toward
 the true goal (known goal), of the most probable goal's, best-of-K, and probability-weighted.
 """
@@ -131,24 +133,39 @@ def correct(probabilities, truth) -> np.ndarray:
     return true > others
 
 
+def tie_credit(probabilities, truth) -> np.ndarray:
+    """(R, T) float: 1 where the true goal is strictly the most probable, 1/m where it ties with m - 1
+    others for the top (a pick among them at random is right 1 in m), else 0."""
+    p = np.asarray(probabilities, np.float64)
+    top = p == p.max(axis=2, keepdims=True)
+    true_top = np.take_along_axis(top, truth[:, None, None], axis=2)[..., 0]
+    return np.where(true_top, 1.0 / top.sum(axis=2), 0.0)
+
+
 def accuracy(probabilities, truth, length, dt: float) -> dict:
-    """Accuracy at TIMES (s since the start) and FRACTIONS of each run's duration, and both curves.
+    """Accuracy at TIMES (s since the start) and FRACTIONS of each run's duration (strict: ties count as
+    wrong), and both curves (ties credited 1/m, `tie_credit`: chance 1/K during the warm-up).
 
     probabilities: (R, T, M); truth: (R,) int; length: (R,) samples per run.
     Returns {"accuracy_at": {"1.0": ..}, "accuracy_at_fraction": {"0.25": ..}, "curve_time": (t s,
-    accuracy), "curve_fraction": (f, accuracy)} (curves as lists).
+    accuracy), "curve_fraction": (f, accuracy)} (curves as lists), and "warmup_samples": how many first
+    samples every run spends at its prior (all goals equally probable).
     """
-    ok = correct(probabilities, truth)
+    ok, credit = correct(probabilities, truth), tie_credit(probabilities, truth)
+    p = np.asarray(probabilities)
+    at_prior = np.all(p.max(axis=2) == p.min(axis=2), axis=0)  # (T,)
+    warmup = int(np.argmin(at_prior)) if not at_prior.all() else len(at_prior)
     R, T = ok.shape
     length = np.asarray(length)
     at = {f"{t:.1f}": float(ok[:, min(int(round(t / dt)), T - 1)].mean()) for t in TIMES}
     grid = np.linspace(0.0, 1.0, 41)
-    at_f = lambda f: ok[np.arange(R), np.round(f * (length - 1)).astype(int)].mean()  # noqa: E731
+    sample = lambda f: np.round(f * (length - 1)).astype(int)  # noqa: E731
     return {
         "accuracy_at": at,
-        "accuracy_at_fraction": {f"{f:g}": float(at_f(f)) for f in FRACTIONS},
-        "curve_time": [(np.arange(T) * dt).tolist(), ok.mean(axis=0).tolist()],
-        "curve_fraction": [grid.tolist(), [float(at_f(f)) for f in grid]],
+        "accuracy_at_fraction": {f"{f:g}": float(ok[np.arange(R), sample(f)].mean()) for f in FRACTIONS},
+        "curve_time": [(np.arange(T) * dt).tolist(), credit.mean(axis=0).tolist()],
+        "curve_fraction": [grid.tolist(), [float(credit[np.arange(R), sample(f)].mean()) for f in grid]],
+        "warmup_samples": warmup,
     }
 
 
@@ -246,12 +263,15 @@ def plot_accuracy(results: dict, scene: str, noise: float, path) -> Path:
         acc = results[name]
         ax_t.plot(*acc["curve_time"], style, label=name)
         ax_f.plot(*acc["curve_fraction"], style, label=name)
+    warm = results["net2"]["warmup_samples"]  # the filter keeps its prior until Net2's window is full
+    if warm:
+        ax_t.axvspan(0.0, results["net2"]["curve_time"][0][warm - 1], color="gray", alpha=0.12, label="warm-up (prior: chance)")
     ax_t.set_xlabel("time since start (s)")
     ax_t.set_xlim(0, 10)
     ax_f.set_xlabel("fraction of the run's duration")
     for ax in (ax_t, ax_f):
         ax.axhline(1.0 / results["goals"], color="gray", lw=0.8, ls=":", label="chance")
-        ax.set_ylabel("true goal most probable (fraction of runs)")
+        ax.set_ylabel("true goal most probable (fraction of runs; a tie of m shares 1/m)")
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right")

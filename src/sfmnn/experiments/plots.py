@@ -97,8 +97,9 @@ def plot_forces(model, dataset, run: int, path) -> Path:
 
 
 def plot_open_loop(model, dataset, runs, path, steps: int | None = None) -> Path:
-    """Paper Fig. 7: open-loop predictions (solid) from each run's first window against the simulated
-    trajectories (dashed). Net2 walks toward each run's goal along the navigator's path."""
+    """Paper Fig. 7: open-loop predictions (solid) from each run's first window, the observed part (thick,
+    a dot where the prediction starts), against the simulated trajectories (dashed). Net2 walks toward
+    each run's goal along the navigator's path."""
     from sfmnn.learn.features import WINDOW
     from sfmnn.predict.dynamics import HORIZON, rollout
 
@@ -115,15 +116,21 @@ def plot_open_loop(model, dataset, runs, path, steps: int | None = None) -> Path
     fig, ax = plt.subplots(figsize=(6, 6))
     draw_scene(ax, dataset.scene)
     colors = plt.cm.tab10(np.arange(len(runs)) % 10)
-    for c, r, pred in zip(colors, runs, predicted):
-        truth = dataset.positions[r, : min(dataset.length[r], WINDOW + steps)]
+    for c, window, r, pred in zip(colors, windows, runs, predicted):
+        truth = dataset.positions[r, WINDOW - 1 : min(dataset.length[r], WINDOW + steps)]  # from the last observation on
         ax.plot(truth[:, 0], truth[:, 1], "--", color=c, lw=1)
-        ax.plot(pred[:, 0], pred[:, 1], "-", color=c, lw=1.5)
-        ax.plot(*windows[runs.index(r)].T, ".", color=c, ms=3)
+        ax.plot(*np.vstack([window[-1:], pred]).T, "-", color=c, lw=1.5)
+        ax.plot(*window.T, "-", color=c, lw=4, alpha=0.6, solid_capstyle="round", gid="observed")
+        ax.plot(*window[-1], "o", color=c, ms=5)
+    styles = (("observed (1 s)", {"lw": 4, "alpha": 0.6}), ("predicted", {"lw": 1.5}), ("simulated", {"lw": 1, "ls": "--"}))
+    for label, style in styles:  # one legend entry per line style, in grey: the colours are the runs
+        ax.plot([], [], color="dimgray", label=label, **style)
+    ax.legend(loc="best", fontsize=8)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"{model.spec.kind} open loop, {steps * dataset.dt:.1f} s from 1 s of observation: predicted (solid), simulated (dashed)", fontsize=9)
+    ax.set_title(f"{model.spec.kind} open loop, {steps * dataset.dt:.1f} s predicted from the first 1 s observed (thick; dot: the last observation)",
+                 fontsize=9)
     return save_figure(fig, path)
 
 

@@ -14,11 +14,11 @@ from sfmnn.data.simulate import PAPER_SIMS, SimConfig, simulate
 from sfmnn.data.synthetic import VAL
 from sfmnn.errors import SfmnnError
 from sfmnn.experiments.plots import plot_dataset, plot_forces, plot_open_loop
-from sfmnn.experiments.readout_notes import readout_notes
+from sfmnn.experiments.readout_notes import readout_notes, waypoint_switch_mse
 from sfmnn.files import atomic_write
 from sfmnn.learn.model import Model, load_model, save_model
 from sfmnn.learn.recipes import RECIPES, cli_commands, data_stem
-from sfmnn.learn.train import train
+from sfmnn.learn.train import PAPER_TRAIN_MSE, train
 from sfmnn.learn.train_modes import ModeFitConfig
 from sfmnn.version import __version__
 from sfmnn.world.scenes import make_scene
@@ -51,10 +51,14 @@ def reproduce(out: Path, quick: bool = False, seed: int = 0, data_dir=None, log=
     data_dir: the ETH/UCY folder for Table I (None: $SFMNN_DATA_DIR, else the table is skipped with a note).
     """
     say = log or (lambda msg: None)
+    if data_dir is not None:  # a folder given but wrong is an error now, not a note after an hour's work
+        from sfmnn.data.download import resolve_data_dir
+
+        resolve_data_dir(data_dir)
     out.mkdir(parents=True, exist_ok=True)
     sims = QUICK_SIMS if quick else PAPER_SIMS
     summary = {"quick": quick, "seed": seed, "version": __version__, "datasets": {}, "models": {}}
-    lines = [f"# sfmnn reproduction of the paper ({'quick' if quick else 'full'} run)", "",
+    lines = ["TITLE", "",
              f"sfmnn {__version__}, seed {seed}. Every number below comes from the command beside it "
              "(run from this folder); the paper's reported values are quoted in their own columns.", ""]
 
@@ -92,6 +96,9 @@ def reproduce(out: Path, quick: bool = False, seed: int = 0, data_dir=None, log=
         summary["models"][name] = result.summary() | {"seconds": seconds, "val_mse_N2": m["val_mse_N2"], "command": command, "readout": models[name].readout()}
         lines.append(f"| {name} | {stem} | {result.summary()['params']} | {cfg.epochs} | {m['train_mse']:.3g} | {m['val_mse']:.3g} | "
                      f"{m['val_mse_N2']:.3g} | {m['paper_train_mse']:.3g} | {seconds:.1f} | `{command}` |")
+    say("where net2's validation error comes from")
+    switches = summary["models"]["net2"]["val_mse_at_switches"] = waypoint_switch_mse(models["net2"], datasets["cross"])
+    lines += ["", switch_note(switches, PAPER_TRAIN_MSE["net2"])]
 
     lines += ["", "## 3. What the weights mean (physical read-out)", "",
               "| model | v_d at typical speed (m/s) | tau (s) | A (N) | B (m) | simulated with | command |", "|---|---|---|---|---|---|---|"]
@@ -105,7 +112,7 @@ def reproduce(out: Path, quick: bool = False, seed: int = 0, data_dir=None, log=
         truth = f"v_d {span('v_d')}, tau {span('tau')}" + (f", A {sim.get('A')}, B {sim.get('B')}" if model.spec.kind == "net2" else "")
         lines.append(f"| {name} | {_fmt(ro['v_d'])} at {ro['typical_speed']:.2f} | {_fmt(ro['tau'])} | {_fmt(ro.get('A'))} | "
                      f"{_fmt(ro.get('B'))} | {truth} | `sfmnn inspect models/{name}.safetensors` |")
-    lines.append("")
+    lines += ["", tau_note(models), ""]
     lines += [f"- {name}: " + "; ".join(readout_notes(model.readout())) + "." for name, model in models.items()]  # how to read v_d and tau
 
     say("force validation and open-loop figures")
@@ -122,16 +129,49 @@ def reproduce(out: Path, quick: bool = False, seed: int = 0, data_dir=None, log=
         lines += [f"`sfmnn plot-forces --model models/{kind}.safetensors --data data/{stem}.safetensors --run {run} --out {fig}`", "",
                   f"![{fig}]({fig})", ""]
     plot_open_loop(models["net2"], datasets["cross"], datasets["cross"].runs(VAL)[:6], out / "open_loop_cross.png")
-    lines += ["Open-loop Net2 predictions in `cross` (6 validation runs):", "", "![open loop](open_loop_cross.png)", ""]
+    lines += ["Open-loop Net2 predictions in `cross` (6 validation runs): each run's first 1 s is observed (thick, ending in a "
+              "dot), the network predicts from there toward the run's goal (solid) against the simulation (dashed).", "",
+              "![open loop](open_loop_cross.png)", ""]
 
     lines += _goals_section(out, models["net2"], quick, summary, say)
     lines += ["## 6. ETH/UCY benchmark (paper Table I)", ""]
     lines += _table_section(out, models, quick, data_dir, summary, say)
     lines += _crowd_section(out, seed, summary, say)
+    lines[0] = title(quick, summary["table"] is not None)
     summary_text = json.dumps(summary, indent=2, sort_keys=True, default=str)
     atomic_write(out / "summary.json", summary_text.encode())
     atomic_write(out / "report.md", ("\n".join(lines) + "\n").encode())
     return summary
+
+
+def title(quick: bool, table: bool) -> str:
+    """The report's first line: which settings ran and whether Table I is in it."""
+    what = "quick run (reduced datasets and epochs)" if quick else "full run (the paper's datasets and epochs)"
+    return f"# sfmnn reproduction of the paper: {what}, " + (
+        "every section" if table else "synthetic sections only (Table I needs the ETH/UCY data: section 6)")
+
+
+def tau_note(models: dict) -> str:
+    """Why a net1's tau reads long: its e_d is its own direction of motion (docs/networks.md, physical read-out)."""
+    taus = ", ".join(f"{name} {_fmt(m.readout()['tau'])} s" for name, m in models.items() if m.spec.kind == "net1")
+    net2 = ", ".join(f"{name} {_fmt(m.readout()['tau'])} s" for name, m in models.items() if m.spec.kind == "net2")
+    return (f"tau is the network's reading, not a walker's relaxation time. Net1's e_d is its own direction of motion, so "
+            f"the speed and velocity terms along the motion trade off and tau is not identified ({taus} here); trained on "
+            "noisy positions (recipe net1) it stretches to tens or hundreds of seconds (the shipped net1 reads 424 s) while "
+            "the acceleration a prediction feels, (v_d(s) - s) / tau, stays a few cm/s^2 (the notes below). Net2, whose e_d "
+            f"points at the goal, reads tau near the simulated 0.5-0.9 s ({net2}).")
+
+
+def switch_note(r: dict, paper_mse: float) -> str:
+    """Why net2's validation MSE is several times the paper's training MSE, from waypoint_switch_mse's
+    measurement r: the share of the squared error within 1 s after a waypoint switch."""
+    return (f"Why net2's validation MSE ({r['mse']:.3g}) is {r['mse'] / paper_mse:.1f} times the paper's {paper_mse:.3g}: "
+            "the waypoint switches. Where "
+            f"the navigator hands a walker to its next waypoint, e_d jumps and the force with it by v_d / tau, and a window of 1 s "
+            f"cannot tell each run's v_d and tau. The {100 * r['share_samples']:.1f}% of validation samples within "
+            f"{r['within_s']:g} s after such a jump carry {100 * r['share_error']:.0f}% of the squared error; on the other samples "
+            f"the MSE is {r['mse_elsewhere']:.3g}, the paper's order (which quotes no scale or split: docs/networks.md). It is not "
+            "the force's scaling: ours is per unit mass, and in N^2 (column val MSE (N^2)) it is thousands of times larger still.")
 
 
 CROWD = {"layout": "corridor", "peds": 60, "seconds": 12.0}  # the report's crowd: two opposite flows
@@ -166,7 +206,9 @@ def _goals_section(out: Path, model: Model, quick: bool, summary: dict, say) -> 
     lines = ["## 5. Multi-goal intent estimation (paper Fig. 4, 8, 9)", "",
              "Fraction of runs whose most probable goal is the true one, at seconds since the start and at "
              "fractions of each run's duration; the oracle is the same estimator with the true SFM and each run's "
-             "parameters. The paper reports, for one example, the correct goal found after about 2 s (corridor).", "",
+             "parameters. The paper reports, for one example, the correct goal found after about 2 s (corridor). "
+             "In the figures, the first second (shaded) is the filter's warm-up: every goal keeps its prior, so the curves "
+             "sit at chance, 1/K (a tie of m goals counts 1/m); the table's numbers count ties as wrong.", "",
              "| scene | noise (m) | model | 1 s | 2 s | 3 s | 4 s | 25% | 50% | 75% | command |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     summary["goals"] = {}
     for scene in ("cross", "hallway"):
@@ -194,10 +236,9 @@ def _table_section(out: Path, models: dict, quick: bool, data_dir, summary: dict
 
     try:
         folder = resolve_data_dir(data_dir)
-    except SfmnnError as exc:
+    except SfmnnError:
         summary["table"] = None
-        return [f"Not run: {exc}.", "", "Then: `sfmnn reproduce --out DIR --data-dir DATA` or "
-                "`sfmnn evaluate eth-ucy --data-dir DATA`.", ""]
+        return no_table_section(out, quick)
     cfg = TableConfig(fit=FitConfig(epochs=3) if quick else FitConfig())
     mode_cfg = ModeTableConfig(fit=QUICK_MODE_FIT) if quick else ModeTableConfig()
     columns = {"SFM-NN paper": models["net1-paper"], "SFM-NN default": Predictor(models["net1"])}
@@ -223,6 +264,17 @@ def _table_section(out: Path, models: dict, quick: bool, data_dir, summary: dict
                   _mode_lines(result), ""]
         lines += [f"![{name}]({name})" for name in figures] + [""]
     return lines
+
+
+def no_table_section(out: Path, quick: bool) -> list[str]:
+    """Section 6 of a run without the ETH/UCY data: how to get the table."""
+    rerun = f"sfmnn reproduce --out {out}{' --quick' if quick else ''} --data-dir DATA"
+    return ["This run had no ETH/UCY data (neither `--data-dir` nor `$SFMNN_DATA_DIR`), so Table I was left out. To add it, "
+            "fetch the benchmark files (checksums verified) and run again with the folder:", "",
+            "```sh", "sfmnn data download eth-ucy DATA", rerun, "```", "",
+            "or only the table, from this folder: `sfmnn evaluate eth-ucy --data-dir DATA --paper-model models/net1-paper.safetensors "
+            "--model models/net1.safetensors --out .` (docs/eth-ucy.md; without a network, copy the benchmark folder, "
+            "layout `<scene>/<split>/*.txt`, and pass it as DATA).", ""]
 
 
 def _mode_lines(result: dict) -> str:

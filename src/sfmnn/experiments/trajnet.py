@@ -22,12 +22,13 @@ import numpy as np
 from sfmnn.data.eth_ucy import OBS_STEPS
 from sfmnn.data.trajnet import TrajnetScene
 from sfmnn.errors import InputError
-from sfmnn.experiments.benchmark import Method
+from sfmnn.experiments.benchmark import UNITS, Method, check_answer, check_methods, horizon_seconds
 
 PRED_LENGTH = 12  # future frames of a TrajNet++ scene
 PERSON_RADIUS = 0.1  # m, trajnetplusplustools' collision radius
 INTER_PARTS = 2  # each step between frames cut into this many parts for the collision test
 DEFAULT_DT = 0.4  # s per frame when a scene gives no fps (TrajNet++'s 2.5 fps)
+PROTOCOL = "trajnet++"  # each scene's last PRED_LENGTH frames predicted from the OBS_STEPS before them, the primary scored
 
 
 def collision(a: np.ndarray, b: np.ndarray, person_radius: float = PERSON_RADIUS, inter_parts: int = INTER_PARTS) -> bool:
@@ -61,18 +62,26 @@ def check_scenes(files: dict[str, list[TrajnetScene]]) -> dict:
     return {name: [(s, *_observed(s, name)) for s in scenes] for name, scenes in files.items()}
 
 
-def evaluate_trajnet(files: dict[str, list[TrajnetScene]], methods: dict[str, Method]) -> dict:
-    """Score every method on every scene. Returns {"files": {name: {method: metrics}}, "overall":
-    {method: metrics over all scenes}}; metrics: ade, fde (m), col_i, col_ii (%), n (scenes), and for
-    multi-mode methods topk_ade, topk_fde (m)."""
+def evaluate_trajnet(files: dict[str, list[TrajnetScene]], methods: dict[str, Method], progress=None) -> dict:
+    """Score every method on every scene. Returns {"protocol", "units", "observed_steps", "horizon_steps",
+    "dt_s": {file: [s, ...]}, "horizon_s": {file: [s, ...]} (the distinct values among its scenes), "files":
+    {name: {method: metrics}}, "overall": {method: metrics over all scenes}}; metrics: ade, fde (m),
+    col_i, col_ii (%), n (scenes), and for multi-mode methods topk_ade, topk_fde (m). progress(k) is
+    told of k more scenes scored (one per scene and method)."""
+    check_methods(methods)
     inputs = check_scenes(files)  # all checked before any method runs
+    dts = {name: sorted({dt for *_, dt in scenes}) for name, scenes in inputs.items()}
     rows: dict[str, dict[str, list]] = {m: {} for m in methods}
     for name, scenes in inputs.items():
         for method, predict in methods.items():
             per = rows[method].setdefault(name, [])
             for scene, observed, columns, dt in scenes:
-                per.append(_score(scene, columns, predict(observed, dt, "trajnet"), method))
-    result = {"files": {}, "overall": {}}
+                per.append(_score(scene, columns, predict(observed, dt, "trajnet"), method, name))
+                if progress is not None:
+                    progress(1)
+    result = {"protocol": PROTOCOL, "units": UNITS | {"col_i": "%", "col_ii": "%"}, "observed_steps": OBS_STEPS,
+              "horizon_steps": PRED_LENGTH, "dt_s": dts, "horizon_s": {k: [horizon_seconds(dt, PRED_LENGTH) for dt in v] for k, v in dts.items()},
+              "files": {}, "overall": {}}
     for method, by_file in rows.items():
         for name, scores in by_file.items():
             result["files"].setdefault(name, {})[method] = _summary(scores)
@@ -80,22 +89,19 @@ def evaluate_trajnet(files: dict[str, list[TrajnetScene]], methods: dict[str, Me
     return result
 
 
-def _score(scene: TrajnetScene, columns: np.ndarray, answer, method: str) -> dict:
+def _score(scene: TrajnetScene, columns: np.ndarray, answer, method: str, file: str) -> dict:
     obs = len(scene.frames) - PRED_LENGTH
     truth = scene.positions[obs:]  # (12, P, 2)
     n = len(columns)
+    answer = check_answer(method, f"{file}, scene {scene.id}", answer, n, PRED_LENGTH)
     if isinstance(answer, tuple):
-        paths, probs = (np.asarray(a, np.float64) for a in answer)
-        if paths.shape[0] != n or paths.shape[2:] != (PRED_LENGTH, 2):
-            raise InputError(f"method {method} returned paths of shape {paths.shape}, expected ({n}, K, {PRED_LENGTH}, 2)")
+        paths, probs = answer
         best = paths[np.arange(n), np.argmax(probs, axis=1)]  # (N, 12, 2) the most probable
         errors = np.linalg.norm(paths[0] - truth[None, :, 0], axis=-1)  # (K, 12) the primary's modes
         k = int(np.argmin(errors.mean(axis=1)))
         extra = {"topk_ade": float(errors[k].mean()), "topk_fde": float(errors[k, -1])}
     else:
-        best, extra = np.asarray(answer, np.float64), {}
-        if best.shape != (n, PRED_LENGTH, 2):
-            raise InputError(f"method {method} returned shape {best.shape}, expected ({n}, {PRED_LENGTH}, 2)")
+        best, extra = answer, {}
     error = np.linalg.norm(best[0] - truth[:, 0], axis=-1)
     col_i = any(collision(best[0], best[j]) for j in range(1, n))
     col_ii = any(collision(best[0], truth[:, j]) for j in range(1, truth.shape[1]))

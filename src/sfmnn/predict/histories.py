@@ -71,8 +71,10 @@ def _sample_times(n: int, t: int, dt, times, model_dt: float) -> tuple[np.ndarra
 
 
 def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float, still_speed: float,
-            noise: TrackingNoise = TrackingNoise()) -> PreparedHistories:
-    """Validate, estimate and resample (the rules: sfmnn.predict.predictor's docstring)."""
+            noise: TrackingNoise = TrackingNoise(), grid_dt: float | None = None) -> PreparedHistories:
+    """Validate, estimate and resample (the rules: sfmnn.predict.predictor's docstring). grid_len:
+    points of the resampled grid (0: none), grid_dt: s between them (default model_dt), the last at
+    each one's last sample."""
     try:
         pos = np.asarray(positions, dtype=np.float64)
     except (TypeError, ValueError):
@@ -86,12 +88,13 @@ def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float
         i, j, _ = np.argwhere(np.isinf(pos))[0]
         _fail(f"positions must be finite (NaN marks a missing sample), found inf at pedestrian {i}, sample {j}")
     ts, shared = _sample_times(n, t, dt, times, model_dt)
-    g = max(WINDOW, grid_len)
+    g = max(grid_len, 1)
+    grid_dt = model_dt if grid_dt is None else grid_dt
     base = _common_base(pos, ts, shared, finite) if n and t else None
     if base is not None:
         rel, count = base
         _check_units(pos, np.broadcast_to(rel, (n, t)))
-        return _prepare_regular(pos, rel, ts[-1] if shared else ts[:, -1], count, model_dt, g, grid_len > 0, max_gap, still_speed, noise)
+        return _prepare_regular(pos, rel, ts[-1] if shared else ts[:, -1], count, model_dt, grid_dt, g, grid_len > 0, max_gap, still_speed, noise)
     valid = ~np.isnan(pos).any(axis=-1) & ~np.isnan(ts)
     # sort by time, invalid samples last; of equal time stamps keep the one given last
     tt = np.broadcast_to(ts, (n, t))
@@ -111,7 +114,7 @@ def prepare(positions, dt, times, model_dt: float, grid_len: int, max_gap: float
     origin = np.where(count[:, None] > 0, pos[rows, last] if t else 0.0, 0.0)
     t0 = float(t_last.max()) if n and (count > 0).any() else 0.0
     lag = np.where(count > 0, t0 - t_last, 0.0)
-    grid = resample_grid(tt, pos, count, t_last, origin, model_dt, g).transpose(1, 0, 2)
+    grid = resample_grid(tt, pos, count, t_last, origin, grid_dt, g).transpose(1, 0, 2) if grid_len > 0 else None
     rel = np.where(valid[..., None], pos - origin[:, None], 0.0)
     shift, velocity, cov = kalman_filter(np.where(valid, tt, 0.0), valid, rel, noise)  # shift: estimate - last sample
     t_first = np.where(count > 0, tt[:, 0] if t else 0.0, 0.0)
@@ -153,22 +156,22 @@ _MATRICES: OrderedDict = OrderedDict()
 MATRICES_KEPT = 128  # time bases cached: a stream meets one per number of samples a track has (up to history / 0.1 s + 1)
 
 
-def _regular_matrices(ts: np.ndarray, model_dt: float, g: int, noise: TrackingNoise):
+def _regular_matrices(ts: np.ndarray, model_dt: float, grid_dt: float, g: int, noise: TrackingNoise):
     """For one increasing time base ts (T,): the filter's position map wp (T,) (the estimate minus
-    the last sample = wp @ (z - z_last)), its velocity map wv (T,), the grid's interpolation matrix
-    (g, T) (NaN rows before the first sample), the state covariance (3,), and whether less than the
-    window's span was observed.
+    the last sample = wp @ (z - z_last)), its velocity map wv (T,), the interpolation matrix (g, T)
+    of the grid at grid_dt s (NaN rows before the first sample), the state covariance (3,), and
+    whether less than the window's span (at model_dt) was observed.
 
     They depend on the stamps relative to the last one only, which are rounded to 1 us and are the
     cache key: a loop passing absolute stamps (a clock at 1.7e9 s carries ~2e-7 s of float64 noise)
     meets the same maps at every call, and the answer never depends on what was cached before."""
     ts = np.round(ts - ts[-1], 6)
-    key = (ts.tobytes(), model_dt, g, noise)
+    key = (ts.tobytes(), model_dt, grid_dt, g, noise)
     if key in _MATRICES:
         _MATRICES.move_to_end(key)
         return _MATRICES[key]
     t = len(ts)
-    q = ts[-1] + (np.arange(g) - (g - 1)) * model_dt
+    q = ts[-1] + (np.arange(g) - (g - 1)) * grid_dt
     right = np.clip(np.searchsorted(ts, q, side="right"), 1, max(t - 1, 1))
     left = right - 1 if t > 1 else np.zeros(g, int)
     right = np.minimum(right, t - 1)
@@ -217,7 +220,9 @@ def _common_base(pos, ts, shared: bool, finite: bool):
     with np.errstate(invalid="ignore"):
         rel = ts - ts[:, -1:]  # NaN where missing
     full = int(np.argmax(count))
-    base = np.where(valid[full], rel[full], 0.0)
+    # the longest row's stamps, also where its positions are missing (a stream gives every row the
+    # whole grid's stamps): the same time base, so the same cached maps, whoever is the longest
+    base = np.where(np.isfinite(rel[full]), rel[full], 0.0)
     if np.abs(np.where(valid, rel - base, 0.0)).max(initial=0.0) > 1e-6:
         return None
     c = count[full]
@@ -226,13 +231,13 @@ def _common_base(pos, ts, shared: bool, finite: bool):
     return base, count
 
 
-def _prepare_regular(pos, rel, t_last, count, model_dt, g, need_grid, max_gap, still_speed, noise) -> PreparedHistories:
+def _prepare_regular(pos, rel, t_last, count, model_dt, grid_dt, g, need_grid, max_gap, still_speed, noise) -> PreparedHistories:
     """prepare's common case (`_common_base`): rel (T,) s; t_last: each row's last stamp, (N,) or one
     for all; count (N,). Everyone with all T samples: one matrix product; otherwise each row's maps
     are gathered from `_suffix_maps` (one row per number of samples) and applied in one product."""
     n, t = pos.shape[:2]
     if (count == t).all():
-        wp, wv, Mg, cov, padded = _regular_matrices(rel, model_dt, g, noise)
+        wp, wv, Mg, cov, padded = _regular_matrices(rel, model_dt, grid_dt, g, noise)
         last = pos[:, -1]
         z = (pos - last[:, None]).transpose(1, 0, 2).reshape(t, 2 * n)  # one GEMM for all rows
         origin = last + (wp @ z).reshape(n, 2)
@@ -242,7 +247,7 @@ def _prepare_regular(pos, rel, t_last, count, model_dt, g, need_grid, max_gap, s
         grid = np.einsum("gt,tk->gk", Mg, z).reshape(g, n, 2) if need_grid else None
         cov, padded = np.broadcast_to(cov, (n, 3)), np.full(n, padded and t > 1)
     else:
-        wp, wv, Mg, cov, padded = _suffix_maps(rel, count, model_dt, g, noise, need_grid)
+        wp, wv, Mg, cov, padded = _suffix_maps(rel, count, model_dt, grid_dt, g, noise, need_grid)
         last = np.where((count > 0)[:, None], pos[:, -1], 0.0)
         z = np.where(np.isnan(pos), 0.0, pos - last[:, None])  # (N, T, 2); the missing samples weigh 0
         origin = last + np.einsum("nt,ntk->nk", wp, z)
@@ -259,13 +264,13 @@ _SUFFIX_MAPS: OrderedDict = OrderedDict()
 SUFFIX_MAPS_KEPT = 8  # time bases whose per-count maps are kept (a stream meets one)
 
 
-def _suffix_maps(rel, count, model_dt, g, noise, need_grid):
+def _suffix_maps(rel, count, model_dt, grid_dt, g, noise, need_grid):
     """Each row's maps when its valid samples are the last count[i] of the time base rel (T,) s:
     `_regular_matrices` of rel[-c:] zero-padded to T, for c = count[i]: wp, wv (N, T), the grid's
     map (N, g, T) (None without need_grid), cov (N, 3) (NaN for c = 0), padded (N,). The padded
     maps of each c are computed once per time base (rounded to 1 us, as `_regular_matrices`)."""
     t = len(rel)
-    key = (np.round(rel - rel[-1], 6).tobytes(), model_dt, g, noise)
+    key = (np.round(rel - rel[-1], 6).tobytes(), model_dt, grid_dt, g, noise)
     if key not in _SUFFIX_MAPS:
         cov0 = np.full((t + 1, 3), np.nan)
         _SUFFIX_MAPS[key] = {"wp": np.zeros((t + 1, t)), "wv": np.zeros((t + 1, t)), "cov": cov0, "padded": np.zeros(t + 1, bool),
@@ -276,7 +281,7 @@ def _suffix_maps(rel, count, model_dt, g, noise, need_grid):
     maps = _SUFFIX_MAPS[key]
     for c in np.unique(count):
         if c and not maps["done"][c]:
-            wp, wv, Mg, cov, padded = _regular_matrices(rel[t - c:], model_dt, g, noise)
+            wp, wv, Mg, cov, padded = _regular_matrices(rel[t - c:], model_dt, grid_dt, g, noise)
             maps["wp"][c, t - c:], maps["wv"][c, t - c:], maps["cov"][c], maps["padded"][c] = wp, wv, cov, padded and c > 1
             maps["grid"][c] = 0.0
             maps["grid"][c, :, t - c:] = Mg  # NaN rows before the first sample stay NaN
@@ -285,18 +290,18 @@ def _suffix_maps(rel, count, model_dt, g, noise, need_grid):
             maps["padded"][count])
 
 
-def resample_grid(tt, pos, count, t_last, origin, model_dt: float, g: int):
+def resample_grid(tt, pos, count, t_last, origin, grid_dt: float, g: int):
     """Linear interpolation of each row's valid samples (sorted, first count[i] columns) at
-    t_last - (g - 1 - j) model_dt, j = 0 .. g-1, relative to origin: the grid (N, g, 2), NaN before
+    t_last - (g - 1 - j) grid_dt, j = 0 .. g-1, relative to origin: the grid (N, g, 2), NaN before
     the first sample."""
     n, t = pos.shape[:2]
-    offsets = (np.arange(g) - (g - 1)) * model_dt  # (g,) s, <= 0
+    offsets = (np.arange(g) - (g - 1)) * grid_dt  # (g,) s, <= 0
     if n == 0 or t == 0:
         return np.full((n, g, 2), np.nan)
     rel_t = np.where(np.arange(t) < count[:, None], tt - t_last[:, None], np.inf)  # (N, T), <= 0 valid
     rel_p = pos - origin[:, None]
     span = float(np.nanmax(np.where(np.isfinite(rel_t), -rel_t, 0.0), initial=0.0))
-    big = 2.0 * (span + g * model_dt + 1.0)
+    big = 2.0 * (span + g * grid_dt + 1.0)
     band = np.arange(n)[:, None] * big
     key = (np.where(np.isfinite(rel_t), rel_t, big / 2) + band).ravel()  # globally increasing
     q = offsets[None] + band  # (N, g)
@@ -304,6 +309,37 @@ def resample_grid(tt, pos, count, t_last, origin, model_dt: float, g: int):
     c = np.minimum(c, count[:, None])  # samples with time <= query
     left = np.clip(c - 1, 0, t - 1)
     right = np.clip(np.minimum(c, count[:, None] - 1), 0, t - 1)
+    before = (c < 1) | (count[:, None] == 0)  # query earlier than the first sample
+    return _interpolate(rel_t, rel_p, left, right, offsets, before)
+
+
+def resample_frames(stamps, pos, t_last, grid_dt: float, g: int):
+    """`resample_grid` for tracks detected in shared frames (a PredictionStream's buffer): stamps
+    (L,) s increasing, pos (N, L, 2) m with NaN where a track was not detected, t_last (N,) s each
+    one's last detection (a frame stamp). The grid (N, g, 2) m at t_last - (g - 1 - j) grid_dt, NaN
+    before each one's first detection; equal to resample_grid on each track's detections (tested)."""
+    n, length = pos.shape[:2]
+    offsets = (np.arange(g) - (g - 1)) * grid_dt
+    if n == 0 or length == 0:
+        return np.full((n, g, 2), np.nan)
+    valid = ~np.isnan(pos[..., 0])
+    frame = np.arange(length)
+    prev = np.maximum.accumulate(np.where(valid, frame, -1), axis=1)  # (N, L) the latest detection at or before each frame
+    after = np.minimum.accumulate(np.where(valid, frame, length)[:, ::-1], axis=1)[:, ::-1]  # the first at or after
+    rel_t = stamps[None] - t_last[:, None]  # (N, L) s, as resample_grid's
+    k = (rel_t[:, None, :] <= offsets[None, :, None]).sum(-1) - 1  # (N, g): the last frame at or before each query
+    rows = np.arange(n)[:, None]
+    left = np.where(k >= 0, prev[rows, np.maximum(k, 0)], -1)
+    right = np.where(k + 1 < length, after[rows, np.minimum(k + 1, length - 1)], length)
+    before = left < 0
+    left = np.maximum(left, 0)
+    right = np.where(right < length, right, left)  # none later: the query is the last detection
+    return _interpolate(rel_t, pos, left, right, offsets, before)
+
+
+def _interpolate(rel_t, rel_p, left, right, offsets, before):
+    """Between samples left and right (N, g) of each row (rel_t (N, T) s, rel_p (N, T, 2) m) at the
+    times offsets (g,): the grid (N, g, 2), NaN where before (N, g)."""
     tl, tr = np.take_along_axis(rel_t, left, 1), np.take_along_axis(rel_t, right, 1)
     with np.errstate(invalid="ignore", divide="ignore"):
         span_lr = tr - tl
@@ -311,5 +347,4 @@ def resample_grid(tt, pos, count, t_last, origin, model_dt: float, g: int):
     pl = np.take_along_axis(rel_p, left[..., None], 1)
     pr = np.take_along_axis(rel_p, right[..., None], 1)
     grid = pl + w[..., None] * (pr - pl)
-    before = c < 1  # query earlier than the first sample
-    return np.where(before[..., None] | (count[:, None, None] == 0), np.nan, grid)
+    return np.where(before[..., None], np.nan, grid)

@@ -26,7 +26,9 @@ class Prediction:
     t0:         s, the reference time in the input's time base (latest valid sample of anyone)
     status:     (N,) str, the rule that answered each pedestrian (module docstring): ok, padded,
                 still, short, empty, stale, goal_unknown
-    goal_paths: (N, K, H, 2) m, one path per candidate goal (None without goals)
+    goal_paths: (N, K, H, 2) m, one path per candidate goal (None without goals); with a site
+                (`predict(..., site=)`), K + 1: its K destinations' paths, then "no known goal"
+                (today's path), and positions is their probability-weighted blend
     goal_probs: (N, K), each row sums to 1 (None without goals); uniform (1/K) for the pedestrians
                 that stand (still, short, empty, stale): they show no direction
     mode_paths: (N, K, H, 2) m, a mode model's K paths, most probable first (None for networks)

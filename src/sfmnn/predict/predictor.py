@@ -66,7 +66,6 @@ from importlib import resources
 from os import PathLike
 from pathlib import Path
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -74,20 +73,24 @@ from sfmnn.errors import InputError
 from sfmnn.files import file_kind
 from sfmnn.learn.features import WINDOW
 from sfmnn.learn.model import Model, load_model
-from sfmnn.learn.modes import BACKTEST, ModeModel, compiled_mode_logits, load_modes
 from sfmnn.learn.modes import DT as MODE_DT
 from sfmnn.learn.modes import KIND as MODES_KIND
+from sfmnn.learn.modes import ModeModel, load_modes
 from sfmnn.learn.social import load_social
-from sfmnn.predict.dynamics import Interaction, rollout_modes
+from sfmnn.predict.dynamics import Interaction
 from sfmnn.predict.dynamics_kernel import rollout_paths
 from sfmnn.predict.goals import GoalConfig
 from sfmnn.predict.goals_kernel import filter_consts, gpb1
 from sfmnn.predict.histories import STATUS, STILL_, PreparedHistories, prepare
-from sfmnn.predict.mode_states import filter_inputs
+from sfmnn.predict.mode_prediction import MODE_OBS, MODE_OBS_DT, predict_modes
 from sfmnn.predict.prediction import Prediction
+from sfmnn.predict.readout import STATUS_NAMES, path_covariance, positions_at
+from sfmnn.predict.site import Destinations, Site
+from sfmnn.predict.site_goals import SiteGoalConfig
+from sfmnn.predict.site_prediction import predict_site, site_destinations
 from sfmnn.predict.state_estimate import TrackingNoise
 from sfmnn.predict.stream import PredictionStream
-from sfmnn.predict.uncertainty import MotionNoise, covariance_components
+from sfmnn.predict.uncertainty import MotionNoise
 from sfmnn.predict.units import length_factor, scaled, time_factor
 from sfmnn.world.geometry import check_walls
 from sfmnn.world.navigation import Navigator, build_navigator, plan_goal
@@ -102,18 +105,16 @@ MAX_HORIZON = 60.0  # s: longer horizons are refused (each distinct one compiles
 NAV_CACHE = 8  # navigators kept: one per distinct walls array, one per set of nodes goals can use
 PRETRAINED = "pretrained"  # package folder of the shipped models: <name>.safetensors
 SOCIAL = "social/eth-ucy.safetensors"  # the shipped social branch, in PRETRAINED
-MODE_OBS_DT = 0.4  # s between the samples a mode model's filter reads (the ETH/UCY step it was trained on)
-MODE_OBS = 8  # and how many: the benchmark's observation (2.8 s back from the last sample)
-MODE_GRID = round((MODE_OBS - 1) * MODE_OBS_DT / MODE_DT) + 1  # 0.1 s grid steps the mode filter's samples are read from
 ROBOT_RADIUS = 0.3  # m: predict's default robot radius
 MAX_JOINT = 512  # pedestrians rolled out jointly at most (every pair interacts: (N, N) arrays per step)
 MAX_JOINT_LAG = 0.25  # s: a pedestrian last seen longer before t0 than this is rolled out without the others
 MAX_ROBOT_RADIUS = 3.0  # m
 
 
-def _bucket(n: int) -> int:
+def padded_size(n: int) -> int:
     """Padded batch size for n pedestrians: 1 for one (its scalar loop runs in about half the time
-    of a batch of 8, docs/benchmarks.md), else the next power of two from MIN_BUCKET."""
+    of a batch of 8, docs/benchmarks.md), else the next power of two from MIN_BUCKET (a bucket of 48
+    between 32 and 64 saved under 5% of a call: docs/benchmarks.md)."""
     return 1 if n == 1 else max(MIN_BUCKET, 1 << max(0, n - 1).bit_length())
 
 
@@ -160,13 +161,16 @@ class Predictor:
     social: sfmnn.world.social.AnisotropicRepulsion, how pedestrians push each other in
     `predict(..., joint=True)` (None: the shipped social branch, fitted on ETH/UCY, `default_social`).
     robot_law: sfmnn.world.robot.RobotAvoidance, how they avoid a robot in `predict(..., robot=)`
-    (None: its defaults, from the literature; docs/predictor.md).
+    (None: its defaults, from the literature; docs/predictor.md). site_goals:
+    sfmnn.predict.site_goals.SiteGoalConfig, how `predict(..., site=)` makes a site's destinations
+    into hypotheses (None: its defaults, chosen on ETH/UCY; docs/site.md).
     """
 
     def __init__(self, model: Model, *, still_speed: float = 0.2, max_gap: float = 2.0,
                  goal_history: float = 3.2, goal_config=None, tracking_noise: TrackingNoise | None = None,
                  motion_model: Model | None = None, motion_noise: MotionNoise | None = None,
-                 social: AnisotropicRepulsion | None = None, robot_law: RobotAvoidance | None = None):
+                 social: AnisotropicRepulsion | None = None, robot_law: RobotAvoidance | None = None,
+                 site_goals: SiteGoalConfig | None = None):
         if not isinstance(model, Model | ModeModel):
             _fail(f"Predictor needs a sfmnn.learn.model.Model or a sfmnn.learn.modes.ModeModel, got {type(model).__name__}")
         for name, value in (("still_speed", still_speed), ("max_gap", max_gap), ("goal_history", goal_history)):
@@ -182,6 +186,9 @@ class Predictor:
         self._scale = jnp.float32(1.0 if isinstance(model, ModeModel) else model.accel_scale)
         self._dt = jnp.float32(self.dt)
         self.goal_config = GoalConfig(dt=self.dt) if goal_config is None else goal_config
+        if site_goals is not None and not isinstance(site_goals, SiteGoalConfig):
+            _fail(f"site_goals must be a sfmnn.predict.site_goals.SiteGoalConfig, got {type(site_goals).__name__}")
+        self.site_goals = SiteGoalConfig() if site_goals is None else site_goals
         if tracking_noise is not None and not isinstance(tracking_noise, TrackingNoise):
             _fail(f"tracking_noise must be a sfmnn.predict.state_estimate.TrackingNoise, got {type(tracking_noise).__name__}")
         self.tracking_noise = TrackingNoise() if tracking_noise is None else tracking_noise
@@ -240,7 +247,7 @@ class Predictor:
 
     def predict(self, positions, *, dt: float | None = None, times=None, walls=None, goals=None,
                 horizon: float = 4.8, step: float = 0.1, joint: bool = False, robot=None,
-                robot_radius: float = ROBOT_RADIUS, length_unit: str = "m", time_unit: str = "s") -> Prediction:
+                robot_radius: float = ROBOT_RADIUS, length_unit: str = "m", time_unit: str = "s", site=None) -> Prediction:
         """Predict every pedestrian's positions over the horizon.
 
         positions: (N, T, 2) m, oldest sample first, NaN for a missing sample.
@@ -254,6 +261,12 @@ class Predictor:
         the prediction times (before the first, on the line through its first two; after the last,
         standing there), robot_radius m: every pedestrian's path (every goal's, every mode's) avoids
         it by the same law (`robot_law`).
+        site: a sfmnn.Site (its destinations, learned from the tracks seen there) or per-pedestrian
+        sfmnn.predict.site.Destinations (points (N, K, 2) m, counts (N, K), 0 = none): every
+        destination is a goal hypothesis of the GPB1 filter beside "no known goal" (today's path; net1
+        only; sfmnn.predict.site_goals, docs/site.md). goal_paths (N, K + 1, H, 2) are then the K
+        destinations' paths, the no-goal one last; goal_probs (N, K + 1); positions their
+        probability-weighted blend. A site learned on other coordinates than the positions' is refused.
         length_unit ("m", "cm", "mm"), time_unit ("s", "ms", "us", "ns"): the units of every length
         given (positions, walls, goals, robot, robot_radius) and of dt and times; the Prediction is in
         m and s (t0 in s of the same clock; horizon and step are s). Walkers faster than 10 m/s
@@ -279,10 +292,24 @@ class Predictor:
             _fail(f"{self.kind} predicts from motion alone and takes no goals: use a net2 model for per-goal predictions")
         if self.kind == "net2" and goals is None:
             _fail("a net2 model needs candidate goals (goals=(K, 2) points in m); for motion alone use net1")
-        grid_len = self.goal_steps if goals is not None else MODE_GRID if self.kind == "modes" else 0
-        hist = self.histories(positions, dt=dt, times=times, grid_len=grid_len)
+        if site is not None:
+            if self.kind != "net1" or goals is not None or joint:
+                _fail("site destinations are goal hypotheses beside a net1 model's path: use a net1 model, without goals or joint")
+            if not isinstance(site, Site | Destinations):
+                _fail(f"site must be a sfmnn.Site or sfmnn.predict.site.Destinations, got {type(site).__name__}")
+            if metres != 1.0 and isinstance(site, Destinations):
+                site = site._replace(points=scaled(site.points, metres, "site destinations"))
+            if isinstance(site, Site):
+                site.check_area(positions)
+        # the goal filter's grid at the model's step covers at least its warm-up window; a mode model's
+        # filter reads its MODE_OBS samples at MODE_OBS_DT, the site goals' filter its obs_samples at obs_dt
+        grid_len, grid_dt = ((max(self.goal_steps, WINDOW), self.dt) if goals is not None
+                             else (MODE_OBS, MODE_OBS_DT) if self.kind == "modes"
+                             else (self.site_goals.obs_samples, self.site_goals.obs_dt) if site is not None else (0, None))
+        hist = self.histories(positions, dt=dt, times=times, grid_len=grid_len, grid_dt=grid_dt)
         n = hist.origin.shape[0]
         g = _check_goals(goals, n)
+        dest = None if site is None else site_destinations(site, hist)
         if n == 0:
             k = 0 if g is None else g.shape[1]
             empty = np.zeros((0, H, 2))
@@ -293,23 +320,25 @@ class Predictor:
                               None if self.kind != "modes" else np.zeros((0, self.spec.modes)), **extra)
         if joint and n > MAX_JOINT:
             _fail(f"joint prediction takes at most {MAX_JOINT} pedestrians, got {n}")
-        b = _bucket(n)
+        b = padded_size(n)
         lag_steps = _lag_bucket(hist.lag, hist.status, self.dt, self.max_gap)
         inter = None
         if joint or robot_path is not None:
             inter = self._interaction(hist, b, joint, robot_path, float(robot_radius), times_out, steps + lag_steps)
         if self.kind == "modes":
-            return self._predict_modes(hist, b, steps + lag_steps, H, step, every, times_out, inter, extra)
+            return predict_modes(self, hist, b, steps + lag_steps, H, step, every, times_out, inter, extra)
         scene, goal = (None, None) if g is None else self._frame(hist, g, walls, b)
         launched = self._launch(hist, goal, scene, b, steps + lag_steps, inter)
         mu = None if g is None else self._goal_probabilities(hist, goal, b, scene)
         m = 1 if g is None else g.shape[1]
-        flat = self._positions(_result(launched), hist, m, H, step, every)  # (H, 2, N * M)
-        status = _STATUS_NAMES[hist.status]
+        flat = positions_at(_result(launched), hist, m, H, step, every, self.dt)  # (H, 2, N * M)
+        status = STATUS_NAMES[hist.status]
         noise = self.motion_noise  # as it is now: the covariances are computed when first read
+        if dest is not None:
+            return predict_site(self, hist, dest, flat, b, steps + lag_steps, H, step, every, times_out, inter, extra)
         if g is None:
             return Prediction(flat.transpose(2, 0, 1), times_out, hist.t0, status, motion_noise=noise,
-                              uncertainty=lambda: (_covariance(flat, hist, times_out, noise), None, None), **extra)
+                              uncertainty=lambda: (path_covariance(flat, hist, times_out, noise), None, None), **extra)
         probs = np.array(_result(mu), dtype=np.float64).T[:n]
         uniform = (hist.status >= STILL_) | ~np.isfinite(probs).all(axis=1)
         probs[uniform] = 1.0 / m
@@ -319,65 +348,42 @@ class Predictor:
         unknown = (hist.status < STILL_) & (np.ptp(probs, axis=1) < UNINFORMATIVE)
         if unknown.any():  # no goal preferred: the motion model's path, not the path of whichever goal came first
             alone = self._motion._launch(hist, None, None, b, steps + lag_steps, inter)
-            best[:, :, unknown] = self._positions(_result(alone), hist, 1, H, step, every)[:, :, unknown]
+            best[:, :, unknown] = positions_at(_result(alone), hist, 1, H, step, every, self.dt)[:, :, unknown]
             status = status.astype(f"<U{len(GOAL_UNKNOWN)}")
             status[unknown] = GOAL_UNKNOWN
         return Prediction(best.transpose(2, 0, 1), times_out, hist.t0, status, paths, probs, noise,
-                          lambda: (_covariance(best, hist, times_out, noise), _covariance(flat, hist, times_out, noise, m).reshape(n, m, H, 2, 2),
+                          lambda: (path_covariance(best, hist, times_out, noise), path_covariance(flat, hist, times_out, noise, m).reshape(n, m, H, 2, 2),
                                    None), **extra)
 
-    def _predict_modes(self, hist: PreparedHistories, b: int, steps: int, H: int, step: float, every: int,
-                       times_out: np.ndarray, inter: Interaction | None = None, extra: dict | None = None) -> Prediction:
-        """A mode model's Prediction: every mode rolled out from each pedestrian's estimated state (each
-        reacting to the robot of inter, an Interaction over the b pedestrians), the probabilities from
-        its GPB1 filter over the history resampled at MODE_OBS_DT (sfmnn.learn.modes), the modes sorted
-        by probability; extra: the Prediction's robot fields."""
-        n, k = hist.origin.shape[0], self.spec.modes
-        v0 = np.zeros((b, 2), np.float32)
-        v0[:n] = hist.velocity
-        samples = np.zeros((b, MODE_OBS, 2))
-        samples[:n] = hist.grid[:: round(MODE_OBS_DT / self.dt)].transpose(1, 0, 2)  # NaN before the first sample
-        back = [np.asarray(a, np.float32) for a in filter_inputs(samples, MODE_OBS_DT, self.tracking_noise)]
-        earlier = np.where(back[4][:, :1], back[1], v0)  # the velocity 2 s before (the trends'); v0 if not seen then
-        launched = _mode_rollout(self.spec, self._params, v0, earlier, steps, inter)
-        logp = np.asarray(compiled_mode_logits(self.spec, self._params, v0, *back, MODE_OBS_DT), np.float64)[:n]
-        probs = np.exp(logp - logp.max(axis=1, keepdims=True))
-        probs[hist.status >= STILL_] = 1.0  # standing: no direction shown
-        probs /= probs.sum(axis=1, keepdims=True)
-        order = np.argsort(-probs, axis=1, kind="stable")
-        probs = np.take_along_axis(probs, order, axis=1)
-        flat = self._positions(_result(launched), hist, k, H, step, every)  # (H, 2, N * K)
-        flat = flat[:, :, (np.arange(n)[:, None] * k + order).reshape(-1)]  # most probable first
-        best = flat[:, :, ::k]
-        noise = self.motion_noise
-        return Prediction(best.transpose(2, 0, 1), times_out, hist.t0, _STATUS_NAMES[hist.status], motion_noise=noise,
-                          uncertainty=lambda: (_covariance(best, hist, times_out, noise), None,
-                                               _covariance(flat, hist, times_out, noise, k).reshape(n, k, H, 2, 2)),
-                          mode_paths=flat.reshape(H, 2, n, k).transpose(2, 3, 0, 1), mode_probs=probs, **(extra or {}))
-
-    def histories(self, positions, *, dt: float | None = None, times=None, grid_len: int = 0) -> PreparedHistories:
+    def histories(self, positions, *, dt: float | None = None, times=None, grid_len: int = 0,
+                  grid_dt: float | None = None) -> PreparedHistories:
         """The histories as `predict` prepares them (sfmnn.predict.histories.prepare with this
         predictor's rules and tracking noise): the state estimate, window and status of each; grid_len:
-        steps of the goal filter's 0.1 s grid (0: none)."""
-        return prepare(positions, dt, times, self.dt, grid_len, self.max_gap, self.still_speed, self.tracking_noise)
+        points of the filter's resampled grid (0: none), grid_dt s apart (default: the model's step)."""
+        return prepare(positions, dt, times, self.dt, grid_len, self.max_gap, self.still_speed, self.tracking_noise, grid_dt)
 
     def stream(self, history: float = 3.2, *, max_gap: float | None = None, time_unit: str = "s",
-               length_unit: str = "m") -> PredictionStream:
+               length_unit: str = "m", site: Site | None = None) -> PredictionStream:
         """A `PredictionStream` for a tracker's frames (`update(stamp, ids, positions)` once per frame,
         then `predict()`): the way to run a robot's loop (sfmnn.predict.stream). history: s of frames
-        kept; max_gap: s a track may go unseen before it is forgotten (None: this Predictor's)."""
-        return PredictionStream(self, history=history, max_gap=max_gap, time_unit=time_unit, length_unit=length_unit)
+        kept; max_gap: s a track may go unseen before it is forgotten (None: this Predictor's); site: a
+        sfmnn.Site fed every track that ends and used by `predict` (its destinations as goal hypotheses)."""
+        return PredictionStream(self, history=history, max_gap=max_gap, time_unit=time_unit, length_unit=length_unit, site=site)
 
     def warmup(self, n: int, *, goals: int = 0, walls=None, horizon: float = 4.8, step: float = 0.1,
-               history: int = 10, dt: float | None = None, joint: bool = False, robot: bool = False) -> None:
+               history: int = 10, dt: float | None = None, joint: bool = False, robot: bool = False, site: int = 0) -> None:
         """Compile every shape a loop of n pedestrians meets (with `goals` candidate goals, the given
         walls, the horizon and step, jointly, with a robot), so that no later call compiles: the bucket
         of n with everyone seen at t0 and with someone's last detections dropped (a lag), and with
         goals also with someone seen for less than the goal filter's 1 s warm-up. One pedestrian
         has a bucket of its own (1; 2 to 8 share 8, 9 to 16 ...): a loop whose crowd changes size
-        warms up each bucket it can meet (`PredictionStream.warmup` does). history: samples at dt."""
+        warms up each bucket it can meet (`PredictionStream.warmup` does). history: samples at dt.
+        site: with a site of up to this many destinations, every count of them it can give (padded to
+        4, 8, 12, ...)."""
         dt = self.dt if dt is None else dt
         n, history = max(int(n), 1), max(int(history), 4)
+        if site:  # long enough for the site goals' filter to read its samples
+            history = max(history, math.ceil((self.site_goals.obs_samples - 1) * self.site_goals.obs_dt / dt - 1e-6) + 1)
         k = np.arange(history)[None, :, None] * dt
         pos = np.concatenate([k * 1.0, k * 0.5], axis=-1) + np.stack([np.zeros(n), 2.0 * np.arange(n)], -1)[:, None]  # 2 m apart
         variants = [pos]
@@ -394,6 +400,11 @@ class Predictor:
         plan = None if not robot else np.zeros((len(self.prediction_times(horizon, step)), 2)) + 100.0
         for v in variants:
             self.predict(v, dt=dt, walls=walls, goals=gs, horizon=horizon, step=step, joint=joint, robot=plan)
+        for k in range(4, -(-int(site) // 4) * 4 + 1, 4):  # destinations ahead of everyone, so the filter runs
+            ahead = pos[:, -1:] + np.stack([np.full(k, 20.0), np.linspace(-5.0, 5.0, k)], -1)[None]
+            dest = Destinations(ahead, np.ones((n, k)), np.ones((n, k)), np.ones((n, k)))
+            for v in variants:
+                self.predict(v, dt=dt, horizon=horizon, step=step, site=dest)
 
     def prediction_times(self, horizon: float = 4.8, step: float = 0.1) -> np.ndarray:
         """The times (H,) s after t0 that `predict` answers for horizon and step (a robot's plan is
@@ -443,24 +454,6 @@ class Predictor:
         goal = np.zeros((b, g.shape[1], 2), np.float32)
         goal[: g.shape[0]] = g - hist.origin[:, None]
         return None, goal
-
-    def _positions(self, out: np.ndarray, hist: PreparedHistories, m: int, H: int, step: float, every: int) -> np.ndarray:
-        """Positions (H, 2, N * m) float64 in the input's frame from a rollout's answer out (S, 2, B * m)
-        (relative to each origin, at dt .. S dt after each pedestrian's last sample): read at the
-        prediction times, shifted to the origins, the standing ones held there."""
-        n = hist.origin.shape[0]
-        out = out[:, :, : n * m]  # (S, 2, C): column c = pedestrian c // m, mode c % m
-        late = hist.lag > 1e-9
-        if every and not (late.any() and late[hist.status < STILL_].any()):  # the common case: nobody predicted is late
-            rel = out[every - 1 :: every][:H]
-        else:
-            rel = _read_out(out, np.repeat(hist.lag, m), self.dt, step, H)
-        origin = hist.origin.T if m == 1 else np.repeat(hist.origin.T, m, axis=1)  # (2, C) float64
-        flat = np.add(rel, origin[None])  # (H, 2, C) float64: one pass, long inner loops
-        hold = hist.status >= STILL_ if m == 1 else np.repeat(hist.status >= STILL_, m)
-        if hold.any():
-            flat[:, :, hold] = origin[None, :, hold]  # the empty ones' origin is 0
-        return flat
 
     @staticmethod
     def _padded_window(hist: PreparedHistories, b: int) -> np.ndarray:
@@ -613,17 +606,6 @@ def _robot_track(path: np.ndarray, times: np.ndarray, at: np.ndarray) -> np.ndar
     return np.concatenate([pos, slope[seg]], axis=-1).transpose(0, 2, 1).astype(np.float32)
 
 
-def _covariance(flat: np.ndarray, hist: PreparedHistories, times: np.ndarray, noise: MotionNoise, m: int = 1) -> np.ndarray:
-    """The covariance (C, H, 2, 2) m^2 (a view) of paths flat (H, 2, C) m, C = N m (pedestrian c // m),
-    at times (H,) s after t0 (sfmnn.predict.uncertainty)."""
-    def per_path(a):  # (N, k) -> (k, C)
-        return np.repeat(a.T, m, axis=1) if m > 1 else np.ascontiguousarray(a.T)
-
-    lag = np.repeat(hist.lag, m)[None] if (hist.lag != 0).any() else 0.0  # s from each one's last sample to t0
-    return covariance_components(flat, per_path(hist.origin), per_path(hist.velocity), per_path(hist.state_cov),
-                                 times[:, None] + lag, noise).transpose(3, 0, 1, 2)
-
-
 def _halves(compute, b: int, axis: int):
     """compute(slice) for the whole padded batch of b pedestrians, or, for b >= SPLIT on a machine with
     two cores or more, for its two halves at once on the worker threads (XLA runs each call on one
@@ -657,15 +639,6 @@ def _pool() -> ThreadPoolExecutor:
     return ThreadPoolExecutor(max_workers=2, thread_name_prefix="sfmnn-predict")
 
 
-@functools.partial(jax.jit, static_argnames=("spec", "steps"))
-def _mode_rollout(spec, params, v0, back_v, steps: int, inter: Interaction | None = None):
-    """A mode model's paths (steps, 2, B * K) m relative to each start, pedestrian-major then mode
-    (the layout `Predictor._positions` reads), from the start velocities v0 (B, 2) m/s and the
-    velocities back_v (B, 2) seen MODE_OBS_DT * BACKTEST s earlier; inter: the robot's
-    (dynamics.rollout_modes)."""
-    return rollout_modes(spec, params, v0, back_v, BACKTEST * MODE_OBS_DT, steps, inter)
-
-
 def load_any(path) -> Model | ModeModel:
     """The model file at path, a network (kind "model") or a mode model (kind "modes")."""
     return load_modes(path) if file_kind(path) == MODES_KIND else load_model(path)
@@ -693,20 +666,6 @@ def _time_grid(horizon: float, step: float, model_dt: float) -> tuple[int, int, 
     times = np.round(step * np.arange(1, H + 1), 9)
     times.flags.writeable = False  # shared by every Prediction of this grid
     return H, steps, every, times
-
-
-def _read_out(rel: np.ndarray, lag: np.ndarray, dt: float, step: float, H: int) -> np.ndarray:
-    """Positions (H, 2, C) at lag + step .. lag + H step, linearly from a rollout at dt (rel (S, 2, C),
-    the positions at dt .. S dt after each column's last sample; lag (C,) s)."""
-    s, _, c = rel.shape
-    full = np.concatenate([np.zeros((1, 2, c), rel.dtype), rel]).astype(np.float64)  # (S + 1, 2, C)
-    u = np.clip((lag[None] + step * np.arange(1, H + 1)[:, None]) / dt, 0.0, s)  # (H, C)
-    left = np.minimum(np.floor(u + 1e-9).astype(int), s - 1)
-    w = np.clip(u - left, 0.0, 1.0)[:, None]
-    cols = np.arange(c)[None, None]
-    a = full[left[:, None], np.arange(2)[None, :, None], cols]
-    b = full[left[:, None] + 1, np.arange(2)[None, :, None], cols]
-    return a + w * (b - a)
 
 
 def social_path() -> Path:
@@ -744,7 +703,6 @@ def pretrained_path(name: str) -> Path:
 
 
 STATUSES = STATUS + (GOAL_UNKNOWN,)  # every status a Prediction can carry
-_STATUS_NAMES = np.asarray(STATUS)  # status code -> name
 
-__all__ = ["GOAL_UNKNOWN", "Prediction", "Predictor", "STATUS", "STATUSES", "default_social", "load_any", "pretrained_names",
+__all__ = ["GOAL_UNKNOWN", "Prediction", "Predictor", "STATUS", "STATUSES", "default_social", "load_any", "padded_size", "pretrained_names",
            "pretrained_path", "social_path"]

@@ -18,9 +18,9 @@ estimate is one cached matrix product instead of a filter loop over irregular sa
 
 Nothing compiles inside the loop once `warmup` has run: the Predictor's compiled shapes depend on the
 bucket of the number of people (1, 8, 16, 32, ...), on whether someone's latest detection is missing,
-and (with goals) on whether someone has just appeared, and `warmup` compiles them all
-(tests/test_stream.py counts compilations; bench/stream.py measures the latency of replayed
-recordings).
+and (with goals) on whether someone has just appeared, and `warmup` compiles them all, and builds
+the state estimate's maps for every number of grid points a track can have (tests/test_stream.py
+counts compilations and maps; bench/stream.py measures the latency of replayed recordings).
 """
 
 from __future__ import annotations
@@ -35,9 +35,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sfmnn.errors import InputError, seconds
-from sfmnn.predict.histories import resample_grid
+from sfmnn.predict.histories import resample_frames
 from sfmnn.predict.prediction import Prediction
 from sfmnn.predict.predictions_io import robot_at
+from sfmnn.predict.site import Destinations, Site
 from sfmnn.predict.units import check_spacing, length_factor, scaled, time_factor
 
 if TYPE_CHECKING:
@@ -45,7 +46,8 @@ if TYPE_CHECKING:
 
 GAPS_KEPT = 16  # recent gaps between frames whose median is checked
 SAME_FRAME = 1e-6  # s: a frame stamped within this of the previous one updates it instead of adding one
-MIN_PEOPLE_BUCKET = 8  # the Predictor's smallest padded batch after a pedestrian alone
+SLOTS_GROWN = 8  # slots added at least when a new track finds none free
+TRAIL_STEP = 0.5  # m between the points of a track's way kept for the site (its flows' cells are 1 m)
 
 
 def _fail(message: str):
@@ -61,12 +63,11 @@ def _id(value):
 
 
 def people_buckets(max_people: int) -> list[int]:
-    """The padded batch sizes a loop of 1 .. max_people pedestrians meets: 1, 8, 16, 32, ..."""
-    sizes, b = [1], MIN_PEOPLE_BUCKET
-    while max_people > 1 and b // 2 < max_people:
-        sizes.append(b)
-        b *= 2
-    return sizes
+    """The padded batch sizes a loop of 1 .. max_people pedestrians meets (the Predictor's buckets:
+    1, 8, 16, 32, 64, ...)."""
+    from sfmnn.predict.predictor import padded_size  # predictor imports this module
+
+    return sorted({padded_size(n) for n in range(1, max(int(max_people), 1) + 1)})
 
 
 class PredictionStream:
@@ -75,11 +76,13 @@ class PredictionStream:
     history: s of frames kept. max_gap: s a track may go unseen before it is forgotten (None: the
     Predictor's max_gap). time_unit, length_unit: the units of the stamps and of every length given
     (positions, goals, walls, the robot's plan and radius); history, max_gap, horizon and step are
-    in s, and predictions in s and m.
+    in s, and predictions in s and m. site: a sfmnn.Site: every track the stream forgets (it ended)
+    teaches it (`Site.add_track` with the track's way, a point every TRAIL_STEP m), and `predict` uses its
+    destinations as goal hypotheses (`Predictor.predict(site=)`).
     """
 
     def __init__(self, predictor: Predictor, *, history: float = 3.2, max_gap: float | None = None,
-                 time_unit: str = "s", length_unit: str = "m"):
+                 time_unit: str = "s", length_unit: str = "m", site=None):
         self._seconds, self._metres = time_factor(time_unit), length_factor(length_unit)
         max_gap = predictor.max_gap if max_gap is None else max_gap
         for name, value in (("history", history), ("max_gap", max_gap)):
@@ -94,6 +97,10 @@ class PredictionStream:
         self._slots: dict = {}  # track id -> slot, in the order the tracks first appeared
         self._free: list[int] = []
         self._gaps: deque = deque(maxlen=GAPS_KEPT)  # s between recent frames, for the units check
+        if site is not None and not isinstance(site, Site):
+            _fail(f"site must be a sfmnn.Site, got {type(site).__name__}")
+        self.site = site
+        self._trails: dict = {}  # slot -> (first stamp s, [positions (2,) m every TRAIL_STEP m], last position (2,) m): what the site learns
 
     @property
     def ids(self) -> tuple:
@@ -136,6 +143,14 @@ class PredictionStream:
             slot = self._slot(ids[i])
             self._positions[slot, -1] = xy[i]
             self._last_seen[slot] = t
+            if self.site is not None:
+                trail = self._trails.get(slot)
+                if trail is None:
+                    self._trails[slot] = (t, [xy[i].copy()], xy[i].copy())
+                else:
+                    if np.hypot(*(xy[i] - trail[1][-1])) >= TRAIL_STEP:  # the site's flows need the way, not every sample
+                        trail[1].append(xy[i].copy())
+                    self._trails[slot] = (trail[0], trail[1], xy[i].copy())
         self._forget(t)
 
     def _slot(self, track) -> int:
@@ -144,7 +159,7 @@ class PredictionStream:
             return self._slots[track]
         if not self._free:
             s = self._positions.shape[0]
-            grow = max(s, MIN_PEOPLE_BUCKET)
+            grow = max(s, SLOTS_GROWN)
             self._positions = np.concatenate([self._positions, np.full((grow, len(self._stamps), 2), np.nan)])
             self._last_seen = np.concatenate([self._last_seen, np.full(grow, -np.inf)])
             self._free = list(range(s + grow - 1, s - 1, -1))
@@ -160,6 +175,10 @@ class PredictionStream:
         oldest = self._stamps[0]
         for track, slot in list(self._slots.items()):
             if self._last_seen[slot] < max(now - self.max_gap, oldest) - SAME_FRAME:
+                if self.site is not None and slot in self._trails:  # the track ended: the site learns where it went
+                    t_first, way, p_last = self._trails.pop(slot)
+                    way = np.array(way + [p_last])
+                    self.site.add_track(np.linspace(t_first, self._last_seen[slot], len(way)), way)
                 del self._slots[track]
                 self._positions[slot] = np.nan
                 self._last_seen[slot] = -np.inf
@@ -183,6 +202,8 @@ class PredictionStream:
             extra["robot"] = self._robot(robot, t0 + self.predictor.prediction_times(horizon, step), t0)
         if robot_radius is not None:
             extra["robot_radius"] = robot_radius * self._metres if isinstance(robot_radius, numbers.Real) else robot_radius
+        if self.site is not None and self.site.destinations().points.shape[0]:
+            extra["site"] = self.site
         pred = self.predictor.predict(positions, times=times, horizon=horizon, step=step, joint=joint,
                                       goals=scaled(goals, self._metres, "goals"), walls=scaled(walls, self._metres, "walls"), **extra)
         return dataclasses.replace(pred, ids=tuple(self._slots))
@@ -193,17 +214,16 @@ class PredictionStream:
         before its first), and those stamps (N, G) s. Each history then has the same stamps
         relative to its last sample, whatever the tracker's jitter and dropouts, and the Predictor's
         state estimate is one cached matrix product (sfmnn.predict.histories)."""
+        offsets = self._grid_offsets()
+        t_last = self._last_seen[rows]
+        grid = resample_frames(self._stamps, self._positions[rows], t_last, self.predictor.dt, len(offsets))
+        return grid, t_last[:, None] + offsets
+
+    def _grid_offsets(self) -> np.ndarray:
+        """The model's grid over the kept history, relative to a track's last detection: (G,) s, <= 0."""
         dt = self.predictor.dt
         g = int(math.floor(self.history / dt + 1e-6)) + 1
-        pos = self._positions[rows]  # (N, L, 2), NaN: not detected
-        valid = ~np.isnan(pos[..., 0])
-        order = np.argsort(~valid, axis=1, kind="stable")  # each row's detections first, in time order
-        tt = self._stamps[order]
-        pos = np.take_along_axis(pos, order[..., None], axis=1)
-        count = valid.sum(axis=1)
-        t_last = self._last_seen[rows]
-        grid = resample_grid(tt, pos, count, t_last, np.zeros((len(rows), 2)), dt, g)
-        return grid, t_last[:, None] + (np.arange(g) - (g - 1)) * dt
+        return (np.arange(g) - (g - 1)) * dt
 
     def _robot(self, robot, at: np.ndarray, t0: float) -> np.ndarray:
         """The robot's positions (H, 2) m at the times at (s, the tracker's clock)."""
@@ -217,13 +237,34 @@ class PredictionStream:
                joint: bool = False, robot: bool = False) -> None:
         """Compile every shape a loop of up to max_people people meets (`people_buckets`; with
         `goals` candidate goals and these walls in length_unit; jointly; with robot=True both
-        with and without a robot's plan), so that no call inside the loop compiles."""
+        with and without a robot's plan; with the stream's site every number of destinations it can
+        give), so that no call inside the loop compiles."""
         if isinstance(max_people, bool) or not isinstance(max_people, numbers.Integral) or max_people < 1:
             _fail(f"max_people must be a whole number >= 1, got {max_people!r}")
         walls = scaled(walls, self._metres, "walls")
         for n in people_buckets(int(max_people)):
             for with_robot in (False, True) if robot else (False,):
-                self.predictor.warmup(n, goals=goals, walls=walls, horizon=horizon, step=step, joint=joint, robot=with_robot)
+                self.predictor.warmup(n, goals=goals, walls=walls, horizon=horizon, step=step, joint=joint, robot=with_robot,
+                                      site=0 if self.site is None else self.site.config.max_destinations)
+        self._warm_maps(int(max_people), goals, walls, horizon, step, joint)
+
+    def _warm_maps(self, max_people: int, goals: int, walls, horizon: float, step: float, joint: bool) -> None:
+        """Have the Predictor build its state estimate's maps for every number of grid points a track
+        can have (1 .. the grid's length; cached per time base, sfmnn.predict.histories), so that a
+        track's first call with a new count does not pay for them inside the loop."""
+        offsets = self._grid_offsets()
+        g = len(offsets)
+        counts = np.arange(1, g + 1)
+        walk = np.stack([offsets * 1.0, offsets * 0.5], -1)  # 1.1 m/s, the last point at the origin
+        pos = np.where((np.arange(g) >= g - counts[:, None])[..., None], walk[None], np.nan) + np.stack([np.zeros(g), 2.0 * counts], -1)[:, None]
+        gs = None if goals == 0 else np.stack([np.linspace(5, 6, goals), np.full(goals, 5.0)], -1)
+        for rows in np.array_split(np.arange(g), math.ceil(g / max_people)):  # batches of a size warmed up
+            times = np.broadcast_to(offsets, (len(rows), g))
+            self.predictor.predict(pos[rows], times=times, walls=walls, goals=gs, horizon=horizon, step=step, joint=joint)
+            if self.site is not None:  # the site goals' filter reads a grid of its own
+                ahead = np.zeros((len(rows), 4, 2)) + [20.0, 0.0]
+                ones = np.ones((len(rows), 4))
+                self.predictor.predict(pos[rows], times=times, horizon=horizon, step=step, site=Destinations(ahead, ones, ones, ones))
 
 
 __all__ = ["PredictionStream", "people_buckets"]

@@ -164,17 +164,20 @@ def _headings(flat: np.ndarray, origin: np.ndarray, velocity: np.ndarray, speed:
 
 
 def covariance_components(flat: np.ndarray, origin: np.ndarray, velocity: np.ndarray, state_cov: np.ndarray,
-                          ahead: np.ndarray, noise: MotionNoise) -> np.ndarray:
-    """The covariance of C paths in component form (every quantity a vector over paths: long inner
-    loops): flat (H, 2, C) m positions, origin (2, C) m and velocity (2, C) m/s the estimated state,
-    state_cov (3, C) the filter's (pp, pv, vv), ahead (H, 1) or (H, C) s after each one's last sample.
+                          ahead: np.ndarray, noise: MotionNoise, paths_per: int = 1) -> np.ndarray:
+    """The covariance of C paths in component form (every quantity a vector: long inner loops): flat
+    (H, 2, C) m positions, C = N paths_per (path c: pedestrian c // paths_per, e.g. its goals or
+    modes), and per pedestrian origin (2, N) m and velocity (2, N) m/s the estimated state, state_cov
+    (3, N) the filter's (pp, pv, vv), ahead (H, 1) or (H, N) s after each one's last sample.
     Returns (H, 2, 2, C) m^2; `position_covariance` is the same in the (C, H, 2, 2) shapes."""
     speed = np.hypot(velocity[0], velocity[1])
+    sa, sc = sds(noise, ahead, speed)  # per pedestrian: the powers on (H, 1) when ahead is shared
+    va, vc = sa * sa, sc * sc
+    var = state_variance(state_cov.T, ahead)  # (H, N)
+    if paths_per > 1:  # every path of a pedestrian shares its state and its time ahead
+        va, vc, var, origin, velocity, speed = (np.repeat(a, paths_per, axis=-1) for a in (va, vc, var, origin, velocity, speed))
     u = _headings(flat, origin, velocity, speed)
     ux, uy = u[:, 0], u[:, 1]  # (H, C)
-    sa, sc = sds(noise, ahead, speed)  # the powers on (H, 1) when ahead is shared
-    va, vc = sa * sa, sc * sc
-    var = state_variance(state_cov.T, ahead)  # (H, C)
     f = noise.variance_factor
     cov = np.empty((flat.shape[0], 2, 2, flat.shape[2]))
     uxx, uyy = ux * ux, uy * uy
@@ -182,8 +185,9 @@ def covariance_components(flat: np.ndarray, origin: np.ndarray, velocity: np.nda
     cov[:, 1, 1] = f * (var + va * uyy + vc * uxx)
     cov[:, 0, 1] = f * (va - vc) * ux * uy
     cov[:, 1, 0] = cov[:, 0, 1]
-    if np.isnan(state_cov[0]).any():  # no state (never seen): the whole matrix is unknown
-        cov[..., np.isnan(state_cov[0])] = np.nan
+    unknown = np.isnan(state_cov[0])
+    if unknown.any():  # no state (never seen): the whole matrix is unknown
+        cov[..., np.repeat(unknown, paths_per)] = np.nan
     return cov
 
 
