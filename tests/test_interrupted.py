@@ -41,10 +41,12 @@ TIMEOUT = 60  # s for a child to reach its stop, or to end once killed
 # just after the rename onto NAME; either touches "marker" and sleeps there. {"slow": s} sleeps s after
 # every checkpoint. {"started": PATH} touches PATH once the imports are done, right before main().
 DRIVER = r"""
-import builtins, json, os, signal, sys, time
+import builtins, faulthandler, json, os, signal, sys, time
 from pathlib import Path
 import sfmnn.files, sfmnn.learn.train
 from sfmnn.cli import main
+
+faulthandler.register(signal.SIGUSR1, all_threads=True)  # a child that hangs tells the test where (kill() below)
 
 # Ctrl-C as at a terminal: a test run started as a background job (CI scripts, `cmd &`) passes SIGINT on
 # ignored, and a child that ignores it would sleep through the test's SIGINT
@@ -136,7 +138,14 @@ def kill(proc: subprocess.Popen, sig) -> tuple[int, str]:
     """Send sig to the (still running) child; its exit code and stderr."""
     assert proc.poll() is None, "the child ended before it could be killed"
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=TIMEOUT)
+    try:
+        _, err = proc.communicate(timeout=TIMEOUT)
+    except subprocess.TimeoutExpired:  # say where it hangs: the driver dumps every thread's stack on SIGUSR1
+        proc.send_signal(signal.SIGUSR1)
+        time.sleep(2)
+        proc.kill()
+        _, err = proc.communicate()
+        pytest.fail(f"the child did not end within {TIMEOUT} s of {signal.Signals(sig).name}; its threads:\n{err}")
     return proc.returncode, err
 
 
