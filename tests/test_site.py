@@ -2,6 +2,7 @@
 sfmnn.predict.site_goals), the causal online protocol's destinations (sfmnn.experiments.online)."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -231,3 +232,76 @@ def test_online_protocol_from_the_command_line(tmp_path, capsys):
     assert len(result["quarters"]["eth"]) == 4 and sum(result["quarter_windows"]["eth"]) == 36
     assert main(["evaluate", "eth-ucy", "--data-dir", str(tmp_path), "--protocol", "sgan", "--still-speed", "0.05"]) != 0
     assert "--still-speed is for the online protocols" in capsys.readouterr().err
+
+
+def door_file(path, walkers: int = 12, late_stranger: bool = False):
+    """A TrajNet++ file (2.5 fps): walkers one after the other from (0, y) to a door at (8, 0) at 0.48 m
+    per frame, stopping there for 5 frames before they leave; one scene per walker (its first 20 frames).
+    late_stranger: someone far off, seen only in the last scene's future frames, whose track ends after
+    every observation."""
+    from sfmnn.data.trajnet import write_ndjson
+
+    door, tracks, scenes = np.array([8.0, 0.0]), [], []
+    for k in range(walkers):
+        start = np.array([0.0, 0.4 * (k % 5) - 0.8])
+        reach = int(np.ceil(np.linalg.norm(door - start) / 0.48))
+        for i in range(reach + 5):
+            x, y = start + min(i / reach, 1.0) * (door - start)
+            tracks.append((30 * k + i, k, x, y))
+        scenes.append({"id": k, "p": k, "s": 30 * k, "e": 30 * k + 19, "fps": 2.5})
+    if late_stranger:
+        last = 30 * (walkers - 1)
+        tracks += [(f, 99, -30.0 + 0.4 * (f - last), 30.0) for f in range(last + 8, last + 40)]
+    return write_ndjson(path, scenes, tracks)
+
+
+def test_trajnet_online_learns_the_door_causally(tmp_path, capsys):
+    """sfmnn evaluate trajnet --online: walkers who stop at a door. Once earlier walkers have ended there,
+    the site's door stops the prediction where CV walks on; the first walker has no destination (the site
+    column is today's, SFM-NN); a track ending after every scene changes nothing (causal)."""
+    from sfmnn.cli import main
+    from sfmnn.data.trajnet import read_trajnet, read_trajnet_rows
+    from sfmnn.experiments.online import evaluate_online_trajnet
+
+    predictor = Predictor.from_pretrained("net1")
+    path = door_file(tmp_path / "door.ndjson")
+    files, rows = read_trajnet(path), read_trajnet_rows(path)
+    result = evaluate_online_trajnet(files, rows, predictor)
+    row = result["scenes"]["door.ndjson"]
+    assert result["protocol"] == "trajnet-online" and result["dt_s"] == {"door.ndjson": 0.4} and row["CV"]["n"] == 12
+    assert row["SFM-NN site"]["fde"] < 0.6 * row["CV"]["fde"] and row["SFM-NN site"]["ade"] < row["CV"]["ade"]
+    gains = result["quarters"]["door.ndjson"]  # the first quarter's walkers meet a site that knows little or nothing
+    assert result["quarter_windows"]["door.ndjson"] == [3, 3, 3, 3] and min(gains[1:]) > 0.1 and gains[0] < min(gains[1:])
+    first = evaluate_online_trajnet({"one": files["door.ndjson"][:1]}, {"one": rows["door.ndjson"]}, predictor)["scenes"]["one"]
+    assert first["SFM-NN site"] == first["SFM-NN"]
+    path = door_file(tmp_path / "door.ndjson", late_stranger=True)
+    stranger = evaluate_online_trajnet(read_trajnet(path), read_trajnet_rows(path), predictor)
+    assert stranger["scenes"] == result["scenes"]
+    assert main(["evaluate", "trajnet", "--online", "--data", str(tmp_path / "door.ndjson"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["scenes"] == json.loads(json.dumps(result["scenes"]))
+    assert main(["evaluate", "trajnet", "--protocol", "online", "--data", str(tmp_path / "door.ndjson")]) == 1
+    assert "TrajNet++ files take --online" in capsys.readouterr().err
+    assert main(["evaluate", "eth-ucy", "--online"]) == 1
+    assert "--online is for sfmnn evaluate trajnet" in capsys.readouterr().err
+
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "eth_ucy"
+
+
+@pytest.mark.skipif(not DATA.is_dir(), reason="needs ../shared/data/eth_ucy")
+def test_trajnet_online_on_a_converted_recording_is_the_eth_ucy_online_protocol(tmp_path):
+    """ETH's test recording converted to TrajNet++ (one scene per full window) and replayed by the TrajNet++
+    online protocol scores as the ETH/UCY sgan-online protocol: the same windows, and the destinations of
+    the same tracks (up to the file's rounding of positions)."""
+    from sfmnn.data.trajnet import eth_ucy_to_ndjson, read_trajnet, read_trajnet_rows
+    from sfmnn.experiments.online import evaluate_online, evaluate_online_trajnet
+
+    predictor = Predictor.from_pretrained("net1")
+    path = eth_ucy_to_ndjson(DATA, "eth", "test", tmp_path / "eth.ndjson")
+    ours = evaluate_online_trajnet(read_trajnet(path), read_trajnet_rows(path), predictor)["scenes"]["eth.ndjson"]
+    theirs = evaluate_online(DATA, predictor, "sgan-online", scenes=("eth",))["scenes"]["eth"]
+    assert set(ours) == set(theirs)
+    for column, scores in theirs.items():
+        assert ours[column]["n"] == scores["n"]
+        for metric in ("ade", "fde"):
+            assert ours[column][metric] == pytest.approx(scores[metric], abs=1e-4), (column, metric)

@@ -21,8 +21,8 @@ def _evaluate_trajnet(args) -> None:
 
     if args.data is None:
         raise InputError("sfmnn evaluate trajnet needs --data FILE_OR_DIR (TrajNet++ .ndjson)")
-    foreign = [flag for flag, given in (("--data-dir", args.data_dir), ("--paper-model", args.paper_model), ("--eth-true-time", args.eth_true_time))
-               if given]
+    foreign = [flag for flag, given in (("--data-dir", args.data_dir), ("--paper-model", args.paper_model), ("--eth-true-time", args.eth_true_time),
+                                        ("--still-speed", args.still_speed is not None)) if given]
     if foreign:
         raise InputError(f"{', '.join(foreign)}: for sfmnn evaluate eth-ucy, not trajnet")
     if args.social is not None and not args.joint:
@@ -62,11 +62,46 @@ def _evaluate_trajnet(args) -> None:
     emit(args, result, table)
 
 
+def _evaluate_trajnet_online(args) -> None:
+    """sfmnn evaluate trajnet --online: each file replayed causally with site destinations (docs/site.md)."""
+    from sfmnn.data.trajnet import read_trajnet, read_trajnet_rows
+    from sfmnn.experiments.online import evaluate_online_trajnet, markdown_online
+    from sfmnn.experiments.trajnet import check_scenes
+    from sfmnn.files import atomic_write, check_writable
+    from sfmnn.learn.model import load_model
+    from sfmnn.predict.predictor import Predictor
+
+    if args.data is None:
+        raise InputError("sfmnn evaluate trajnet --online needs --data FILE_OR_DIR (TrajNet++ .ndjson)")
+    foreign = [flag for flag, given in (("--data-dir", args.data_dir), ("--paper-model", args.paper_model), ("--eth-true-time", args.eth_true_time),
+                                        ("--joint", args.joint), ("--social", args.social)) if given]
+    if foreign:
+        raise InputError(f"{', '.join(foreign)}: not for the online protocol")
+    if args.model and len(args.model) > 1:
+        raise InputError("the online protocol scores one net1 model: give --model once")
+    files = read_trajnet(args.data)
+    check_scenes(files)
+    if args.out:
+        check_writable(args.out / "table_trajnet-online.json")
+    model = load_model(args.model[0], expect="net1") if args.model else None
+    options = {} if args.still_speed is None else {"still_speed": args.still_speed}
+    predictor = Predictor(model, **options) if model is not None else Predictor.from_pretrained("net1", **options)
+    say = None if args.quiet or args.json else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    result = evaluate_online_trajnet(files, read_trajnet_rows(args.data), predictor, log=say)
+    text = markdown_online(result)
+    if args.out:
+        atomic_write(args.out / "table_trajnet-online.md", text.encode())
+        atomic_write(args.out / "table_trajnet-online.json", json.dumps(result, sort_keys=True, indent=1).encode())
+    emit(args, result, text)
+
+
 def cmd_evaluate(args) -> None:
     if args.benchmark == "trajnet" and args.protocol in ("online", "sgan-online"):
-        raise InputError(f"--protocol {args.protocol} is for sfmnn evaluate eth-ucy (trajnet's online protocol is not built yet)")
+        raise InputError(f"--protocol {args.protocol} is for sfmnn evaluate eth-ucy; TrajNet++ files take --online")
     if args.benchmark == "trajnet":
-        return _evaluate_trajnet(args)
+        return _evaluate_trajnet_online(args) if args.online else _evaluate_trajnet(args)
+    if args.online:
+        raise InputError("--online is for sfmnn evaluate trajnet; ETH/UCY takes --protocol online or sgan-online")
     if args.data is not None:
         raise InputError("--data is for sfmnn evaluate trajnet; ETH/UCY takes --data-dir")
     if args.joint or args.social is not None:
@@ -203,6 +238,8 @@ def add_commands(command) -> None:
     p.add_argument("--paper-model", type=Path, action="append", help="a net1 model file rolled out from the paper's input "
                    "(the last 0.9 s resampled, no state estimate), one column each (repeatable)")
     p.add_argument("--learned", default="both", help="FF/LSTM trainings: synthetic, loo, both (default) or none")
+    p.add_argument("--online", action="store_true", help="trajnet: the online protocol, each file replayed causally with "
+                   "site-learned destinations (docs/site.md); ETH/UCY: --protocol online or sgan-online")
     p.add_argument("--still-speed", type=float, help="online protocols: the Predictor's still_speed, m/s (default its 0.2; docs/site.md)")
     p.add_argument("--eth-true-time", action="store_true", help="ETH at its true 0.667 s per step instead of the benchmark's 0.4 s")
     p.add_argument("--out", type=Path, help="write table_<protocol>.md and .csv here (trained baselines go to OUT/models)")

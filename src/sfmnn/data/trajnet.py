@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sfmnn.data.eth_ucy import Rows
 from sfmnn.errors import InputError
 from sfmnn.files import atomic_write
 
@@ -50,6 +51,22 @@ def _number(value, what: str, where: str, whole: bool = False):
 def read_ndjson(path) -> list[TrajnetScene]:
     """The scenes of one TrajNet++ file, in the order of their scene rows."""
     path = Path(path)
+    tracks, scenes = _parse(path)
+    frames = np.array(sorted(tracks), dtype=np.int64)
+    return [_scene(*s, tracks, frames) for s in scenes]
+
+
+def read_ndjson_rows(path) -> Rows:
+    """Every track row of one TrajNet++ file (in or out of its scenes), sorted by frame then pedestrian."""
+    path = Path(path)
+    tracks, _ = _parse(path)
+    rows = [(f, p, x, y) for f in sorted(tracks) for p, x, y in sorted(tracks[f], key=lambda r: r[0])]
+    table = np.array([r[2:] for r in rows], dtype=float).reshape(-1, 2)
+    return Rows(path, np.array([r[0] for r in rows], np.int64), np.array([r[1] for r in rows], np.int64), table)
+
+
+def _parse(path: Path) -> tuple[dict, list]:
+    """(frame -> [(pedestrian, x, y)] in file order, [(id, primary, start, end, fps)]), every row checked."""
     tracks = defaultdict(list)  # frame -> [(pedestrian, x, y)] in file order
     scenes = []
     try:
@@ -86,8 +103,7 @@ def read_ndjson(path) -> list[TrajnetScene]:
                            None if fps is None else float(fps)))
     if not scenes:
         raise InputError(f"{path}: no scene rows (a TrajNet++ file names its scenes in lines {{\"scene\": ...}})")
-    frames = np.array(sorted(tracks), dtype=np.int64)
-    return [_scene(*s, tracks, frames) for s in scenes]
+    return tracks, scenes
 
 
 def _scene(scene_id, primary, start, end, fps, tracks, frames_with_rows: np.ndarray) -> TrajnetScene:
@@ -108,6 +124,15 @@ def _scene(scene_id, primary, start, end, fps, tracks, frames_with_rows: np.ndar
 
 def read_trajnet(path) -> dict[str, list[TrajnetScene]]:
     """{file name: its scenes} for one .ndjson file or every .ndjson file under a folder (sorted)."""
+    return {name: read_ndjson(f) for name, f in _ndjson_files(path).items()}
+
+
+def read_trajnet_rows(path) -> dict[str, Rows]:
+    """{file name: every track row} for the files `read_trajnet` reads (for the online protocol's tracks)."""
+    return {name: read_ndjson_rows(f) for name, f in _ndjson_files(path).items()}
+
+
+def _ndjson_files(path) -> dict[str, Path]:
     path = Path(path)
     if path.is_dir():
         files = sorted(path.rglob("*.ndjson"))
@@ -117,7 +142,7 @@ def read_trajnet(path) -> dict[str, list[TrajnetScene]]:
         files = [path]
     else:
         raise InputError(f"{path}: no such file or folder")
-    return {str(f.relative_to(path) if path.is_dir() else f.name): read_ndjson(f) for f in files}
+    return {str(f.relative_to(path) if path.is_dir() else f.name): f for f in files}
 
 
 def write_ndjson(path, scenes: list[dict], tracks: list[tuple[int, int, float, float]]) -> Path:

@@ -27,6 +27,7 @@ import numpy as np
 from sfmnn.data import eth_ucy
 from sfmnn.errors import InputError
 from sfmnn.experiments.baselines import constant_velocity
+from sfmnn.experiments.benchmark import UNITS
 from sfmnn.experiments.metrics import ade, fde, mode_scores, scene_mean
 from sfmnn.predict.site import Destinations, Site, SiteConfig
 from sfmnn.predict.site_goals import SiteGoalConfig
@@ -142,45 +143,91 @@ def evaluate_online(data_dir, predictor, protocol: str = "sgan-online", cfg: Onl
     {"ade", "fde", "n"}}}, "average", "average_without_eth", "quarters": {scene: [gain of SFM-NN site
     over CV in ADE, per quarter]}} with distances in m and gains as fractions (0.1: 10 % lower)."""
     say = log or (lambda msg: None)
-    result = {"protocol": protocol, "windows": PROTOCOLS[protocol], "scenes": {}, "quarters": {}, "quarter_windows": {}}
+    result = {"protocol": protocol, "windows": PROTOCOLS[protocol], "units": UNITS, "dt_s": {s: eth_ucy.step_seconds(s) for s in scenes},
+              "scenes": {}, "quarters": {}, "quarter_windows": {}}
     for scene in scenes:
         say(f"online protocol: {scene}")
         recs = recordings(data_dir, scene, protocol, cfg.site)
-        dt = eth_ucy.step_seconds(scene)
         w = eth_ucy.Windows(*(np.concatenate([getattr(r.windows, key) for r in recs]) for key in ("observed", "future", "mask", "source", "ped", "frame")))
-        points = np.concatenate([r.points for r in recs])
-        counts = np.concatenate([r.counts for r in recs])
-        quarter = np.concatenate([r.quarter for r in recs])
-        cv = constant_velocity(w.observed, dt, eth_ucy.FUTURE_STEPS)
-        blend, paths, probs = _site_answer(predictor, w.observed, dt, points, counts)
-        ring = _site_answer(predictor, w.observed, dt, *ring_destinations(w.observed, cfg.ring_goals, cfg.ring_radius))
-        row = {"CV": _scores(cv, w), "SFM-NN": _scores(paths[:, -1], w)}
-        for name, method in (extra or {}).items():
-            answer = method(w.observed, dt, scene)
-            row[name] = (mode_scores(*(np.asarray(a) for a in answer), w.future, w.mask) | {"n": int(len(w))}
-                         if isinstance(answer, tuple) else _scores(np.asarray(answer), w))
-        row["SFM-NN site"] = _scores(blend, w)
-        row[f"SFM-NN site@{cfg.top}"] = mode_scores(*_top(paths, probs, cfg.top), w.future, w.mask) | {"n": int(len(w))}
-        row["SFM-NN ring"] = _scores(ring[0], w)
-        row[f"SFM-NN ring@{cfg.top}"] = mode_scores(*_top(ring[1], ring[2], cfg.top), w.future, w.mask) | {"n": int(len(w))}
-        result["scenes"][scene] = row
-        e_cv, e_site = ade(cv, w.future, w.mask), ade(blend, w.future, w.mask)
-        result["quarters"][scene] = [float(1 - e_site[quarter == q].mean() / e_cv[quarter == q].mean()) if (quarter == q).any() else None
-                                     for q in range(QUARTERS)]
-        result["quarter_windows"][scene] = [int((quarter == q).sum()) for q in range(QUARTERS)]
+        points, counts, quarter = (np.concatenate([getattr(r, key) for r in recs]) for key in ("points", "counts", "quarter"))
+        _score_columns(result, scene, predictor, w, eth_ucy.step_seconds(scene), points, counts, quarter, cfg, extra)
+    return _with_averages(result, scenes)
+
+
+def _score_columns(result: dict, scene: str, predictor, w, dt: float, points, counts, quarter, cfg: OnlineConfig, extra: dict | None) -> None:
+    """Score every column on one scene's (or file's) windows w with their causal destinations; into result."""
+    cv = constant_velocity(w.observed, dt, eth_ucy.FUTURE_STEPS)
+    blend, paths, probs = _site_answer(predictor, w.observed, dt, points, counts)
+    ring = _site_answer(predictor, w.observed, dt, *ring_destinations(w.observed, cfg.ring_goals, cfg.ring_radius))
+    row = {"CV": _scores(cv, w), "SFM-NN": _scores(paths[:, -1], w)}
+    for name, method in (extra or {}).items():
+        answer = method(w.observed, dt, scene)
+        row[name] = (mode_scores(*(np.asarray(a) for a in answer), w.future, w.mask) | {"n": int(len(w))}
+                     if isinstance(answer, tuple) else _scores(np.asarray(answer), w))
+    row["SFM-NN site"] = _scores(blend, w)
+    row[f"SFM-NN site@{cfg.top}"] = mode_scores(*_top(paths, probs, cfg.top), w.future, w.mask) | {"n": int(len(w))}
+    row["SFM-NN ring"] = _scores(ring[0], w)
+    row[f"SFM-NN ring@{cfg.top}"] = mode_scores(*_top(ring[1], ring[2], cfg.top), w.future, w.mask) | {"n": int(len(w))}
+    result["scenes"][scene] = row
+    e_cv, e_site = ade(cv, w.future, w.mask), ade(blend, w.future, w.mask)
+    result["quarters"][scene] = [float(1 - e_site[quarter == q].mean() / e_cv[quarter == q].mean()) if (quarter == q).any() else None
+                                 for q in range(QUARTERS)]
+    result["quarter_windows"][scene] = [int((quarter == q).sum()) for q in range(QUARTERS)]
+
+
+def _with_averages(result: dict, scenes, without_eth: bool = True) -> dict:
+    scenes = list(scenes)
     columns = list(result["scenes"][scenes[0]])
-    for key, use in (("average", scenes), ("average_without_eth", [s for s in scenes if s != "eth"])):
+    groups = (("average", scenes),) + ((("average_without_eth", [s for s in scenes if s != "eth"]),) if without_eth else ())
+    for key, use in groups:
         if use:
             result[key] = {c: {m: float(np.mean([result["scenes"][s][c][m] for s in use])) for m in ("ade", "fde")} for c in columns}
     return result
+
+
+def evaluate_online_trajnet(files: dict, rows: dict, predictor, cfg: OnlineConfig = OnlineConfig(), log=None) -> dict:
+    """The online protocol on TrajNet++ files ({file name: its scenes}, sfmnn.data.trajnet.read_trajnet;
+    rows: {file name: all its track rows}, read_trajnet_rows): each file one recording replayed in the
+    order its scenes' observations end; a scene's primary pedestrian (its last 8 observed frames before
+    the 12 predicted, as the TrajNet++ evaluation takes them) is predicted with the destinations of the
+    file's tracks (every pedestrian's rows, cut at gaps) that ended before its last observed frame.
+    Columns and result as `evaluate_online`, one row per file."""
+    from sfmnn.experiments.trajnet import PRED_LENGTH, check_scenes
+
+    say = log or (lambda msg: None)
+    inputs = check_scenes(files)  # every scene checked before any prediction
+    result = {"protocol": "trajnet-online", "windows": "trajnet++", "units": UNITS, "dt_s": {}, "scenes": {}, "quarters": {}, "quarter_windows": {}}
+    for name, scenes in inputs.items():
+        say(f"online protocol: {name}")
+        dts = sorted({dt for *_, dt in scenes})
+        if len(dts) > 1:
+            raise InputError(f"{name}: its scenes have different frame rates ({', '.join(f'{1 / d:g}' for d in dts)} fps); "
+                             "the online protocol replays one recording at one rate")
+        steps = np.concatenate([np.diff(s.frames) for s, *_ in scenes])
+        frame_step = max(int(np.median(steps)), 1)
+        tracks = eth_ucy.split_tracks(rows[name], frame_step=frame_step)
+        observed = np.stack([obs[0] for _, obs, _, _ in scenes])  # (S, 8, 2) the primaries
+        future = np.stack([s.positions[len(s.frames) - PRED_LENGTH :, 0] for s, *_ in scenes])
+        last = np.array([s.frames[len(s.frames) - PRED_LENGTH - 1] for s, *_ in scenes], dtype=np.int64)
+        frame_s = dts[0] / frame_step
+        mask = np.isfinite(future).all(axis=-1)
+        w = eth_ucy.Windows(observed, future, mask, np.full(len(scenes), name), np.array([s.primary for s, *_ in scenes]), last)
+        points, counts = causal_destinations(tracks, last, cfg.site, frame_s=frame_s, observed=observed)
+        lo = min(int(s.frames[0]) for s, *_ in scenes)
+        hi = max(int(s.frames[-1]) for s, *_ in scenes)
+        quarter = np.minimum((QUARTERS * (last - lo)) // max(hi - lo + 1, 1), QUARTERS - 1)
+        result["dt_s"][name] = dts[0]
+        _score_columns(result, name, predictor, w, dts[0], points, counts, quarter, cfg, None)
+    return _with_averages(result, list(inputs), without_eth=False)
 
 
 def markdown_online(result: dict) -> str:
     """The online table: one row per scene (and the averages), ADE/FDE per column; then the gain of
     SFM-NN site over CV per quarter of recording time."""
     columns = list(result["average"])
+    label = "File" if result["windows"] == "trajnet++" else "Scene"
     lines = [f"Protocol: {result['protocol']} (causal replay of each test recording; {result['windows']} windows). ADE / FDE in m.", "",
-             "| Scene | n | " + " | ".join(columns) + " |", "|" + "---|" * (len(columns) + 2)]
+             f"| {label} | n | " + " | ".join(columns) + " |", "|" + "---|" * (len(columns) + 2)]
     for scene, row in result["scenes"].items():
         n = row["CV"]["n"]
         lines.append(f"| {scene} | {n} | " + " | ".join(f"{row[c]['ade']:.3f} / {row[c]['fde']:.3f}" for c in columns) + " |")
@@ -188,14 +235,15 @@ def markdown_online(result: dict) -> str:
         if key in result:
             lines.append(f"| {label} | | " + " | ".join(f"{result[key][c]['ade']:.3f} / {result[key][c]['fde']:.3f}" for c in columns) + " |")
     lines += ["", "Gain of SFM-NN site over CV in ADE per quarter of recording time (windows):", "",
-              "| Scene | Q1 | Q2 | Q3 | Q4 |", "|---|---|---|---|---|"]
+              f"| {label} | Q1 | Q2 | Q3 | Q4 |", "|---|---|---|---|---|"]
     for scene, gains in result["quarters"].items():
         cells = [("-" if g is None else f"{100 * g:+.1f} % ({n})") for g, n in zip(gains, result["quarter_windows"][scene])]
         lines.append(f"| {scene} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["OnlineConfig", "PROTOCOLS", "causal_destinations", "evaluate_online", "markdown_online", "recordings", "ring_destinations"]
+__all__ = ["OnlineConfig", "PROTOCOLS", "causal_destinations", "evaluate_online", "evaluate_online_trajnet", "markdown_online", "recordings",
+           "ring_destinations"]
 
 
 def site_figure(data_dir, scene: str, out, cfg: OnlineConfig = OnlineConfig(), predictor=None, examples: int = 4):
