@@ -34,7 +34,7 @@ EPOCHS = 20
 # about 2 s instead of 5; a cached executable is the same code, and the weights are compared bit for bit anyway.
 CHILD_ENV: dict[str, str] = {}
 TRAIN = ["train", "net1", "--epochs", str(EPOCHS), "--batch", "64", "--seed", "4", "--quiet"]
-TIMEOUT = 60  # s for a child to reach its stop, or to end once killed
+TIMEOUT = 300  # s for a child to reach its stop, or to end once killed: a guard against hangs only (a loaded 2-core host took over 60 s to reach epoch 2)
 
 # Runs sfmnn.cli.main with the fault in $SFMNN_TEST_FAULT (JSON): {"write": NAME, "nth": k} stops in the middle
 # of the k-th write of NAME (into its temporary, or into NAME were it written in place), {"replaced": NAME}
