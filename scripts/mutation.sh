@@ -9,7 +9,7 @@
 # only by the tests that stand alone. Needs the test extra (scripts/setup.sh test); $PYTHON picks another interpreter.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-python="${PYTHON:-.venv/bin/python}"
+python="$(realpath -s "$(command -v "${PYTHON:-.venv/bin/python}")")"  # absolute: each module runs in its own folder (a venv's link kept, not resolved)
 again=0
 [ "${1:-}" = --again ] && { again=1; shift; }
 [ $# -gt 0 ] || { echo "usage: scripts/mutation.sh [--again] MODULE... (e.g. src/sfmnn/world/geometry.py)" >&2; exit 2; }

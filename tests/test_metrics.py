@@ -127,3 +127,56 @@ def test_scene_mean_and_probability_checks_at_their_edges():
     assert ade[0] == pytest.approx(2.0, abs=1e-5)
     with pytest.raises(InputError, match="sum to 1"):
         metrics.probability_weighted(predicted, [[0.5, 0.500005]], TRUTH)
+
+
+def _three_windows():
+    """Three windows, two modes, two steps, by hand (errors per step in the comments):
+    w0: mode 0 exact (0, 0), mode 1 3 m off (3, 3); probabilities 0.3 / 0.7: the top mode is not the best.
+    w1: mode 0 (0, 2) is best in ADE (1), mode 1 (1.5, 1.5) in FDE; 0.9 / 0.1: top = best.
+    w2: only step 0 scored (the second NaN, masked): mode 0 0.5 m, mode 1 0.2 m; 0.55 / 0.45: top != best."""
+    truth = np.array([[[1, 0], [2, 0]], [[0, 1], [0, 2]], [[1, 1], [np.nan, np.nan]]], float)
+    mask = np.array([[True, True], [True, True], [True, False]])
+    predicted = np.array([
+        [[[1, 0], [2, 0]], [[1, 3], [2, 3]]],
+        [[[0, 1], [2, 2]], [[1.5, 1], [1.5, 2]]],
+        [[[1.5, 1], [9, 9]], [[1, 1.2], [-5, -5]]],
+    ], float)
+    probabilities = np.array([[0.3, 0.7], [0.9, 0.1], [0.55, 0.45]])
+    return predicted, probabilities, truth, mask
+
+
+def test_mode_scores_by_hand():
+    s = metrics.mode_scores(*_three_windows())
+    assert s["ade"] == pytest.approx((0 + 1 + 0.2) / 3) and s["fde"] == pytest.approx((0 + 1.5 + 0.2) / 3)
+    assert s["top1_ade"] == pytest.approx((3 + 1 + 0.5) / 3) and s["top1_fde"] == pytest.approx((3 + 2 + 0.5) / 3)
+    assert s["top1_accuracy"] == pytest.approx(1 / 3)
+    assert s["nll"] == pytest.approx(-(np.log(0.3) + np.log(0.9) + np.log(0.45)) / 3)
+    # ten bins: each window alone in its bin (0.7 -> 7, 0.9 -> 9, 0.55 -> 5): |accuracy - confidence| weighted by count
+    assert s["ece"] == pytest.approx((0.7 + 0.1 + 0.55) / 3)
+    assert metrics.mode_scores(*_three_windows(), bins=2)["ece"] == pytest.approx(abs(1 / 3 - (0.7 + 0.9 + 0.55) / 3))
+
+
+def test_top1_reliability_bins_by_hand():
+    predicted, probabilities, truth, mask = _three_windows()
+    table = metrics.top1_reliability(predicted, probabilities, truth, mask, bins=2)
+    assert table["count"].tolist() == [0.0, 3.0]  # every top-1 probability is >= 0.5
+    assert np.isnan(table["accuracy"][0]) and np.isnan(table["confidence"][0])
+    assert table["accuracy"][1] == pytest.approx(1 / 3) and table["confidence"][1] == pytest.approx((0.7 + 0.9 + 0.55) / 3)
+    ten = metrics.top1_reliability(predicted, probabilities, truth, mask)
+    assert ten["count"].tolist() == [0, 0, 0, 0, 0, 1, 0, 1, 0, 1]
+    assert ten["accuracy"][[5, 7, 9]].tolist() == [0.0, 0.0, 1.0]
+    # a certain top mode (probability 1) falls in the last bin, not past it
+    certain = metrics.top1_reliability(predicted[:1], np.array([[1.0, 0.0]]), truth[:1], mask[:1], bins=4)
+    assert certain["count"].tolist() == [0, 0, 0, 1] and certain["accuracy"][3] == 1.0
+
+
+@pytest.mark.parametrize("probabilities, match", [
+    (np.full((3, 3), 1 / 3), r"probabilities must have shape \(3, 2\)"),
+    (np.array([[0.3, 0.7], [0.9, 0.2], [0.5, 0.5]]), "sum to 1"),
+    (np.array([[1.3, -0.3], [0.9, 0.1], [0.5, 0.5]]), "non-negative"),
+    (np.array([[np.nan, 0.5], [0.9, 0.1], [0.5, 0.5]]), "finite"),
+])
+def test_mode_scores_refuses_bad_probabilities(probabilities, match):
+    predicted, _, truth, mask = _three_windows()
+    with pytest.raises(InputError, match=match):
+        metrics.mode_scores(predicted, probabilities, truth, mask)
