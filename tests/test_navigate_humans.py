@@ -166,3 +166,85 @@ def test_too_many_people_for_the_circle_and_a_bad_future_are_one_line_input_erro
         humans.future(2.0, 0.15)
     with pytest.raises(InputError, match="seed"):
         humans.reset(-1)
+
+
+# --- sfmnn's own crowds (one layout and size throughout: one compiled step) --------------------------
+
+
+def crowd(visible: bool):
+    from sfmnn.navigate.crowd_humans import CrowdHumans
+
+    return CrowdHumans("corridor", 12, visible)
+
+
+def test_crowd_walkers_keep_between_the_corridor_walls_and_leave_at_their_goals():
+    episode, frames = run(crowd(False), seed=0, steps=100)
+    assert episode.robot_start.tolist() == [1.0, 2.0] and episode.robot_goal.tolist() == [19.0, 2.0] and episode.walls.shape == (2, 4)
+    for c in frames:
+        assert np.isfinite(c.positions).all() and c.radii.shape == (len(c.ids),) and ((c.radii >= 0.25) & (c.radii <= 0.35)).all()
+        assert (c.positions[:, 1] - c.radii >= -0.05).all() and (c.positions[:, 1] + c.radii <= 4.05).all()
+        assert (c.positions[:, 0] >= -3.0).all() and (c.positions[:, 0] <= 23.0).all()
+    assert len(frames[0].ids) == 12 and len(frames[-1].ids) < 12  # some reached the ends and left
+    for a, b in zip(frames, frames[1:]):
+        assert set(b.ids) <= set(a.ids)  # nobody comes back
+        speed = np.linalg.norm(b.positions - a.positions[[a.ids.index(i) for i in b.ids]], axis=-1) / 0.1
+        assert speed.max() <= 1.6 * 1.3  # v_d at most 1.6 m/s
+
+
+def test_an_invisible_robot_changes_nothing_and_the_crowds_future_is_what_step_then_produces():
+    humans = crowd(False)
+    _, frames = run(humans, seed=1, steps=10)
+    future = humans.future(3.0, 0.2)
+    now = frames[-1]
+    later = [humans.step(np.array([10.0, 2.0]), np.array([-1.0, 0.0])) for _ in range(30)]
+    assert future.shape == (len(now.ids), 15, 2)
+    for h in range(15):
+        c = later[2 * h + 1]
+        for n, i in enumerate(now.ids):
+            np.testing.assert_array_equal(future[n, h], c.positions[c.ids.index(i)] if i in c.ids else np.full(2, np.nan))
+    _, elsewhere = run(crowd(False), seed=1, steps=40, robot=lambda k, ep: (np.array([10.0, 2.0]), np.zeros(2)))
+    for a, b in zip(frames + later, elsewhere):
+        assert a.ids == b.ids and a.positions.tobytes() == b.positions.tobytes()
+
+
+def test_crowd_walkers_keep_away_from_a_visible_robot_standing_in_their_path():
+    centre = np.array([10.0, 2.0])
+    standing = lambda k, ep: (centre, np.zeros(2))  # noqa: E731
+    _, seen = run(crowd(True), seed=0, steps=100, robot=standing)
+    _, unseen = run(crowd(False), seed=0, steps=100, robot=standing)
+    near_seen, near_unseen = min_distance(seen, centre), min_distance(unseen, centre)
+    assert near_unseen < 0.3
+    assert near_seen > near_unseen + 0.2 and near_seen >= 0.55  # bodies (0.3 m + at least 0.25 m) never overlap
+
+
+def test_the_crowds_future_with_a_visible_robot_assumes_its_velocity_and_the_same_seed_repeats():
+    humans = crowd(True)
+    v = np.array([0.8, 0.0])
+    steady = lambda k, ep: (ep.robot_start + v * 0.1 * k, v)  # noqa: E731
+    episode, frames = run(humans, seed=3, steps=10, robot=steady)
+    future = humans.future(2.0, 0.1)
+    now = frames[-1]
+    later = [humans.step(*steady(k, episode)) for k in range(10, 30)]
+    for h, c in enumerate(later):
+        for n, i in enumerate(now.ids):
+            np.testing.assert_allclose(future[n, h], c.positions[c.ids.index(i)] if i in c.ids else np.full(2, np.nan), atol=1e-4)
+    again = run(crowd(True), seed=3, steps=10, robot=steady)[1]
+    other = run(crowd(True), seed=4, steps=0, robot=steady)[1]
+    for a, b in zip(frames, again):
+        assert a.ids == b.ids and a.positions.tobytes() == b.positions.tobytes() and a.velocities.tobytes() == b.velocities.tobytes()
+    assert other[0].positions.tobytes() != frames[0].positions.tobytes()
+
+
+@pytest.mark.parametrize("args, words", [
+    (("mall", 5, False), "unknown crowd layout"),
+    (("plaza", 0, False), "people must be a whole number >= 1"),
+    (("plaza", 5, False, -0.1), "dt"),
+])
+def test_bad_crowd_arguments_are_one_line_input_errors(args, words):
+    from sfmnn.navigate.crowd_humans import CrowdHumans
+
+    with pytest.raises(InputError, match=words) as info:
+        CrowdHumans(*args)
+    assert "\n" not in str(info.value)
+    with pytest.raises(InputError, match="seed must be a whole number"):
+        CrowdHumans("plaza", 5, False).reset(1.5)

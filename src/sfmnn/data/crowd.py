@@ -31,6 +31,7 @@ from sfmnn.world.crowds import CrowdLayout, make_layout
 from sfmnn.world.navigation import Navigator, desired_direction, plan_goal
 from sfmnn.world.neighbours import TOO_WIDE, cell_runs
 from sfmnn.world.physics import WallParams, attraction_force, semi_implicit_step, wall_force
+from sfmnn.world.robot import robot_avoidance_m_s2
 from sfmnn.world.social import AnisotropicRepulsion, BodyContact, social_acceleration_m_s2
 
 KIND = "crowd"
@@ -159,25 +160,46 @@ def draw_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> dict[str, np.ndarray]:
     return {"flow": flow, "start": start, "goal": goal} | draw
 
 
-def record_step(nav: Navigator, plan, p, v, neighbours, v_d, tau, mass, radius, cfg: CrowdConfig, anisotropic):
+def record_step(nav: Navigator, plan, p, v, neighbours, v_d, tau, mass, radius, cfg: CrowdConfig, anisotropic, robot=None):
     """The walkers' state (p, v) (N, 2) m, m/s one recording step (cfg.dt) later: cfg.inner_steps
     semi-implicit Euler steps of attraction toward e_d (along plan's paths), walls, the anisotropic
     repulsion (an AnisotropicRepulsion or RepulsionTerms: sfmnn.learn.social fits it through this very
     step) and body contact, with the neighbours (CellRuns or sfmnn.world.social's other forms) and
-    each one's e_d and direction of motion held for the step."""
+    each one's e_d and direction of motion held for the step. robot: None, or (position (2,) m,
+    velocity (2,) m/s, sfmnn.world.robot.RobotTerms): a robot moving at that velocity through the
+    step, which the walkers avoid by sfmnn.world.robot's law."""
     h = cfg.dt / cfg.inner_steps
     e_d = desired_direction(nav, p, plan)
     speed = jnp.sqrt(jnp.sum(v * v, -1, keepdims=True))
     e = jnp.where(speed > 1e-6, v / jnp.maximum(speed, 1e-6), e_d)  # direction of motion (the others' ellipses, the field of view)
 
-    def inner(state, _):
+    def inner(state, i):
         x, u = state
         a = (attraction_force(u, e_d, v_d, tau, mass) + wall_force(x, u, nav.walls, cfg.wall, radius)) / mass[:, None]
         a = a + social_acceleration_m_s2(x, u, e, neighbours, mass, radius, anisotropic, cfg.body)
+        if robot is not None:
+            (ox, oy), (wx, wy), law = robot[0] + robot[1] * (i * h), robot[1], robot[2]
+            a = a + jnp.stack(robot_avoidance_m_s2(x[:, 0], x[:, 1], u[:, 0], u[:, 1], ox, oy, wx, wy, law), -1)
         return semi_implicit_step(x, u, a, h), None
 
-    (p_next, v_next), _ = jax.lax.scan(inner, (p, v), None, length=cfg.inner_steps)
+    steps = None if robot is None else jnp.arange(cfg.inner_steps)  # the robot's clock; without one, the scan as it always was
+    (p_next, v_next), _ = jax.lax.scan(inner, (p, v), steps, length=cfg.inner_steps)
     return p_next, v_next
+
+
+def record(nav: Navigator, plan, state, goal, v_d, tau, mass, radius, cfg: CrowdConfig, run_length: int, robot=None):
+    """One recording step of the crowd's state (p, v (N, 2), here (N,) bool): (the state a step
+    later, (positions, velocities) (N, 2) at the step's start, NaN once gone, the longest neighbour
+    run). A walker within cfg.goal_radius of its goal leaves: it stays where it was, still, nobody's
+    neighbour. robot: as record_step's."""
+    p, v, here = state
+    q = jnp.where(here[:, None], p, jnp.nan)
+    neighbours, run = cell_runs(q, cfg.cutoff, run_length)
+    p_next, v_next = record_step(nav, plan, p, v, neighbours, v_d, tau, mass, radius, cfg, cfg.anisotropic, robot)
+    gone = ~here | (jnp.linalg.norm(p - goal, axis=-1) < cfg.goal_radius)
+    out = (jnp.where(gone[:, None], jnp.nan, p), jnp.where(gone[:, None], jnp.nan, v))
+    keep = gone[:, None]
+    return (jnp.where(keep, p, p_next), jnp.where(keep, 0.0, v_next), ~gone), out, run
 
 
 @partial(jax.jit, static_argnames=("cfg", "records", "run_length"))
@@ -186,17 +208,12 @@ def _integrate(nav: Navigator, state, goal, v_d, tau, mass, radius, *, cfg: Crow
     velocities (records, N, 2) at the start of each step, NaN once gone, the longest neighbour run)."""
     plan = plan_goal(nav, goal)
 
-    def record(carry, _):
-        p, v, here, longest = carry
-        q = jnp.where(here[:, None], p, jnp.nan)
-        neighbours, run = cell_runs(q, cfg.cutoff, run_length)
-        p_next, v_next = record_step(nav, plan, p, v, neighbours, v_d, tau, mass, radius, cfg, cfg.anisotropic)
-        gone = ~here | (jnp.linalg.norm(p - goal, axis=-1) < cfg.goal_radius)
-        out = (jnp.where(gone[:, None], jnp.nan, p), jnp.where(gone[:, None], jnp.nan, v))
-        keep = gone[:, None]
-        return (jnp.where(keep, p, p_next), jnp.where(keep, 0.0, v_next), ~gone, jnp.maximum(longest, run)), out
+    def one(carry, _):
+        *now, longest = carry
+        after, out, run = record(nav, plan, tuple(now), goal, v_d, tau, mass, radius, cfg, run_length)
+        return (*after, jnp.maximum(longest, run)), out
 
-    (p, v, here, longest), (ps, vs) = jax.lax.scan(record, (*state, jnp.zeros((), jnp.int32)), None, length=records)
+    (p, v, here, longest), (ps, vs) = jax.lax.scan(one, (*state, jnp.zeros((), jnp.int32)), None, length=records)
     return (p, v, here), ps, vs, longest
 
 
@@ -215,6 +232,13 @@ def simulate_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> Crowd:
     return simulate_walkers(layout, draw_crowd(layout, cfg), cfg)
 
 
+def start_state(nav: Navigator, walkers) -> tuple:
+    """The crowd's first state (p, v (N, 2), here (N,) bool) from walkers' float32 start, goal and v_d:
+    everyone at its start, already walking at v_d toward its goal."""
+    v0 = desired_direction(nav, walkers["start"], plan_goal(nav, walkers["goal"])) * walkers["v_d"][:, None]
+    return walkers["start"], v0, jnp.ones(len(walkers["start"]), bool)
+
+
 def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: CrowdConfig) -> Crowd:
     """Simulate given walkers (arrays as draw_crowd returns them: flow, start, goal, v_d, tau, mass,
     radius; cfg.peds is not used) for cfg.seconds in `layout`."""
@@ -222,8 +246,7 @@ def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: C
     n, records = len(walkers["flow"]), int(round(cfg.seconds / cfg.dt)) + 1
     nav = layout.navigator()
     chunk = -(-records // -(-records // CHUNK))  # equal chunks of at most CHUNK: little past the end
-    v0 = desired_direction(nav, f32["start"], plan_goal(nav, f32["goal"])) * f32["v_d"][:, None]  # already walking at v_d
-    state, parts = (f32["start"], v0, jnp.ones(n, bool)), []
+    state, parts = start_state(nav, f32), []
     room = cfg.run_length
     while len(parts) * chunk < records:
         # a chunk at a time: one whose neighbour runs overflowed runs again from its start with more room
@@ -242,5 +265,5 @@ def simulate_walkers(layout: CrowdLayout, walkers: dict[str, np.ndarray], cfg: C
                  config=record)
 
 
-__all__ = ["Crowd", "CrowdConfig", "crowd_config", "draw_crowd", "load_crowd", "record_step", "room_for", "simulate_crowd",
-           "simulate_walkers"]
+__all__ = ["Crowd", "CrowdConfig", "crowd_config", "draw_crowd", "load_crowd", "record", "record_step", "room_for", "simulate_crowd",
+           "simulate_walkers", "start_state"]

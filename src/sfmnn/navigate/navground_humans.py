@@ -38,11 +38,10 @@ at its last velocity (exact for a robot that keeps it; it costs a replay of the 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from sfmnn.errors import InputError
+from sfmnn.navigate.human_sources import draw_seed, future_steps, positions_by_id, positive, whole
 from sfmnn.navigate.humans import Crowd, Episode
 
 SCENARIOS = ("circle", "cross", "corridor")
@@ -65,24 +64,6 @@ def _navground():
     except ImportError:
         raise InputError("navground is not installed: pip install -e .[navigate]") from None
     return core, sim
-
-
-def _check_number(name: str, value, low: float, strict: bool) -> float:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or (value <= low if strict else value < low):
-        raise InputError(f"{name} must be a number {'>' if strict else '>='} {low:g}, got {value!r}")
-    return float(value)
-
-
-def _seed(value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-        raise InputError(f"seed must be a whole number >= 0, got {value!r}")
-    return int(value)
-
-
-def _draw_seed(seed: int, attempt: int) -> int:
-    """The episode's attempt-th seed (uint32, navground's), independent across episodes."""
-    return int(np.random.SeedSequence((seed, attempt)).generate_state(1)[0])
 
 
 class _Run:
@@ -137,14 +118,10 @@ class NavgroundHumans:
             raise InputError(f"unknown motion {motion!r}: use one of {', '.join(MOTIONS)}")
         if motion != "cross" and scenario != "circle":
             raise InputError(f"motion {motion!r} is for the circle; the {scenario} has its own (use motion 'cross')")
-        if isinstance(people, bool) or not isinstance(people, (int, np.integer)) or people < 1:
-            raise InputError(f"people must be a whole number >= 1, got {people!r}")
-        self.scenario, self.behaviour, self.motion, self.people = scenario, behaviour, motion, int(people)
+        self.scenario, self.behaviour, self.motion, self.people = scenario, behaviour, motion, whole("people", people, 1)
         self.robot_visible = bool(robot_visible)
-        self.robot_speed = _check_number("robot_speed (m/s)", robot_speed, 0.0, True)
-        self.dt = _check_number("dt (s)", dt, 0.0, True)
-        self.v_pref = _check_number("v_pref (m/s)", v_pref, 0.0, True)
-        self.radius = _check_number("radius (m)", radius, 0.0, True)
+        self.robot_speed, self.dt = positive("robot_speed (m/s)", robot_speed), positive("dt (s)", dt)
+        self.v_pref, self.radius = positive("v_pref (m/s)", v_pref), positive("radius (m)", radius)
         _navground()  # refuse now, before any episode
         self.episode: Episode | None = None
 
@@ -210,7 +187,7 @@ class NavgroundHumans:
         _, sim = _navground()
         start, goal, walls, period = self._geometry()
         for attempt in range(DRAWS):
-            draw = _draw_seed(seed, attempt)
+            draw = draw_seed(seed, attempt)
             world = sim.World()
             if self.scenario == "circle":
                 people = self._circle(np.random.default_rng(draw), start, goal)
@@ -254,7 +231,7 @@ class NavgroundHumans:
 
     def reset(self, seed: int) -> tuple[Episode, Crowd]:
         """A new episode from seed (the same seed, the same episode, bit for bit) and its first frame."""
-        self._seed = _seed(seed)
+        self._seed = whole("seed", seed, 0)
         self._run, self.episode = self._build(self._seed)
         self._frames = [self._run.frame()]  # invisible robot: computed ahead as far as anyone asked
         self._robot: list[tuple[np.ndarray, np.ndarray]] = []  # visible robot: its states, one a step
@@ -281,20 +258,12 @@ class NavgroundHumans:
         self._ahead(self._k)
         return self._crowd(self._k, self._frames[self._k])
 
-    def _steps(self, horizon: float, step: float) -> tuple[int, int]:
-        horizon, step = _check_number("horizon (s)", horizon, 0.0, True), _check_number("step (s)", step, 0.0, True)
-        every, count = step / self.dt, horizon / step
-        if abs(every - round(every)) > 1e-6 or round(every) < 1 or abs(count - round(count)) > 1e-6:
-            raise InputError(f"future needs a step that is a whole number of dt = {self.dt:g} s and a horizon a whole number of steps, "
-                             f"got step {step:g} s, horizon {horizon:g} s")
-        return int(round(every)), int(round(count))
-
     def future(self, horizon: float, step: float) -> np.ndarray:
         """(n, H, 2) m: where the people of the last frame are at its stamp + step, ..., + horizon (NaN once
         gone); a visible robot keeps its last velocity meanwhile (see the module docstring)."""
         if self.episode is None:
             raise InputError("call reset(seed) before future()")
-        every, count = self._steps(horizon, step)
+        every, count = future_steps(horizon, step, self.dt)
         if self.robot_visible:
             run, _ = self._build(self._seed)
             for p, v in self._robot:
@@ -308,14 +277,7 @@ class NavgroundHumans:
         else:
             self._ahead(self._k + every * count)
             frames, now = self._frames[self._k + 1:], self._frames[self._k]
-        out = np.full((len(now[0]), count, 2), np.nan)
-        where = {i: n for n, i in enumerate(now[0])}
-        for h in range(count):
-            ids, positions, _ = frames[(h + 1) * every - 1]
-            for m, i in enumerate(ids):
-                if i in where:
-                    out[where[i], h] = positions[m]
-        return out
+        return positions_by_id(now[0], frames, every, count)
 
 
 __all__ = ["BEHAVIOURS", "MOTIONS", "NavgroundHumans", "SCENARIOS"]
