@@ -248,3 +248,8 @@ def test_bad_crowd_arguments_are_one_line_input_errors(args, words):
     assert "\n" not in str(info.value)
     with pytest.raises(InputError, match="seed must be a whole number"):
         CrowdHumans("plaza", 5, False).reset(1.5)
+
+
+def test_twenty_people_fit_the_circle_their_starts_apart(ng):
+    p = run(ng("circle", "orca", 20, False, 1.0), seed=0, steps=0)[1][0].positions
+    assert len(p) == 20 and (np.linalg.norm(p[:, None] - p[None], axis=-1) + np.eye(20) * 9).min() >= 0.8 - 1e-6

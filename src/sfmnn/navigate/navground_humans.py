@@ -8,8 +8,10 @@ Bounded state estimation).
 
 - circle (CrowdNav's circle crossing, Chen et al., ICRA 2019): `people` on a 4 m circle, each at a
   uniform angle plus a uniform +-v_pref/2 m offset per axis, walking to the point opposite its start;
-  no two starts (or goals) and no start near the robot's start or goal closer than the bodies plus
-  CrowdNav's 0.2 m discomfort distance. The robot crosses the diameter from (0, -4) to (0, 4).
+  no start closer to another's start or goal, or to the robot's start or goal, than the bodies plus
+  CrowdNav's 0.2 m discomfort distance (CrowdNav's rule; it leaves room for about 13 people on the
+  4 m circle: a person it cannot place in 1000 draws is kept off the others' starts only, so that 20
+  fit). The robot crosses the diameter from (0, -4) to (0, 4).
   We place the people as CrowdNav does rather than with navground's Antipodal scenario, which spaces
   them evenly (symmetric ORCA crowds then lock at the centre) and cannot keep them off the robot's line.
   `motion` says what they do:
@@ -147,10 +149,10 @@ class NavgroundHumans:
         placed: list[np.ndarray] = []
         spacing = 2 * self.radius + DISCOMFORT
         for _ in range(self.people):
-            for _ in range(1000):
+            for tries in range(2000):
                 angle = rng.random() * 2 * np.pi
                 p = CIRCLE_RADIUS * np.array([np.cos(angle), np.sin(angle)]) + (rng.random(2) - 0.5) * self.v_pref
-                others = placed + [-q for q in placed] + [start, goal]
+                others = placed + ([-q for q in placed] if tries < 1000 else []) + [start, goal]  # then only the starts
                 if all(np.linalg.norm(p - q) >= spacing for q in others):
                     placed.append(p)
                     break
