@@ -253,3 +253,14 @@ def test_bad_crowd_arguments_are_one_line_input_errors(args, words):
 def test_twenty_people_fit_the_circle_their_starts_apart(ng):
     p = run(ng("circle", "orca", 20, False, 1.0), seed=0, steps=0)[1][0].positions
     assert len(p) == 20 and (np.linalg.norm(p[:, None] - p[None], axis=-1) + np.eye(20) * 9).min() >= 0.8 - 1e-6
+
+
+def test_without_navground_the_navground_humans_are_refused_in_one_line_naming_the_extra(monkeypatch):
+    import sys
+
+    from sfmnn.navigate.navground_humans import NavgroundHumans
+
+    monkeypatch.setitem(sys.modules, "navground", None)  # as if not installed
+    with pytest.raises(InputError, match=r"navground is not installed: pip install -e \.\[navigate\]") as info:
+        NavgroundHumans("circle", "orca", 5, False, 1.0)
+    assert "\n" not in str(info.value)

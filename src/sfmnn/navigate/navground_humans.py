@@ -145,31 +145,31 @@ class NavgroundHumans:
         return agent
 
     def _circle(self, rng: np.random.Generator, start, goal) -> list:
-        """CrowdNav's circle crossing draw, then each person's route for the motion."""
-        placed: list[np.ndarray] = []
+        """CrowdNav's circle crossing draw, then each person's route for the motion: [(start, waypoints,
+        wait times)]."""
+        placed = np.zeros((0, 2))
         spacing = 2 * self.radius + DISCOMFORT
         for _ in range(self.people):
             for tries in range(2000):
                 angle = rng.random() * 2 * np.pi
                 p = CIRCLE_RADIUS * np.array([np.cos(angle), np.sin(angle)]) + (rng.random(2) - 0.5) * self.v_pref
-                others = placed + ([-q for q in placed] if tries < 1000 else []) + [start, goal]  # then only the starts
-                if all(np.linalg.norm(p - q) >= spacing for q in others):
-                    placed.append(p)
+                others = np.concatenate([placed, -placed if tries < 1000 else np.zeros((0, 2)), [start, goal]])  # then only the starts
+                if np.all(np.linalg.norm(p - others, axis=-1) >= spacing):
+                    placed = np.concatenate([placed, p[None]])
                     break
             else:
                 raise InputError(f"{self.people} people do not fit the {CIRCLE_RADIUS:g} m circle {spacing:g} m apart; use fewer")
-        agents = []
+        routes = []
         for p in placed:
             if self.motion == "cross":
-                agents.append(self._agent(p, [-p]))
+                routes.append((p, [-p], []))
             elif self.motion == "stop":
                 halt, wait = p + (-p - p) * rng.uniform(0.3, 0.7), rng.uniform(2.0, 6.0)
-                agents.append(self._agent(p, [halt, -p], wait_times=[0.0, wait]))
+                routes.append((p, [halt, -p], [0.0, wait]))
             else:
                 r, a = CIRCLE_RADIUS * np.sqrt(rng.random(30)), rng.random(30) * 2 * np.pi
-                points = np.stack([r * np.cos(a), r * np.sin(a)], -1)
-                agents.append(self._agent(p, list(points), wait_times=rng.uniform(0.0, 2.0, 30)))
-        return agents
+                routes.append((p, list(np.stack([r * np.cos(a), r * np.sin(a)], -1)), list(rng.uniform(0.0, 2.0, 30))))
+        return routes
 
     def _scenario_people(self, seed: int, world) -> list:
         """navground's own Cross or Corridor scenario, initialised from seed, with our people."""
@@ -185,20 +185,30 @@ class NavgroundHumans:
             agent.control_period = 0.0
         return list(world.agents)
 
-    def _build(self, seed: int) -> tuple[_Run, Episode]:
+    def _world(self, draw: int, routes):
+        """(navground's world, its people) from a draw seed (Cross, Corridor) or the circle's routes."""
+        _, sim = _navground()
+        world = sim.World()
+        if routes is None:
+            return world, self._scenario_people(draw, world)
+        people = [self._agent(p, waypoints, wait_times=waits) for p, waypoints, waits in routes]
+        for agent in people:
+            world.add_agent(agent)
+        return world, people
+
+    def _build(self, seed: int, found=None) -> tuple[_Run, Episode, tuple]:
+        """(the episode's run at its start, the Episode, (draw seed, routes): what rebuilds it quickly)."""
         _, sim = _navground()
         start, goal, walls, period = self._geometry()
-        for attempt in range(DRAWS):
-            draw = draw_seed(seed, attempt)
-            world = sim.World()
-            if self.scenario == "circle":
-                people = self._circle(np.random.default_rng(draw), start, goal)
-                for agent in people:
-                    world.add_agent(agent)
+        for attempt in range(DRAWS if found is None else 1):
+            if found is None:
+                draw = draw_seed(seed, attempt)
+                routes = self._circle(np.random.default_rng(draw), start, goal) if self.scenario == "circle" else None
             else:
-                people = self._scenario_people(draw, world)
+                draw, routes = found
+            world, people = self._world(draw, routes)
             where = np.array([a.position for a in people], np.float64).reshape(-1, 2)
-            if np.all(np.linalg.norm(where - start, axis=-1) >= START_CLEARANCE):
+            if found is not None or np.all(np.linalg.norm(where - start, axis=-1) >= START_CLEARANCE):
                 break
         else:
             raise InputError(f"{self.people} people leave no room {START_CLEARANCE:g} m around the robot's start in the {self.scenario}; use fewer")
@@ -211,7 +221,7 @@ class NavgroundHumans:
         name = self.scenario if self.motion == "cross" else f"{self.scenario}-{self.motion}"
         episode = Episode(f"{name}-{self.behaviour}", start, goal, walls, max(25.0, 3 * distance / self.robot_speed),
                           robot_radius=self.radius, person_radius=self.radius)
-        return _Run(world, people, robot, self.dt, period), episode
+        return _Run(world, people, robot, self.dt, period), episode, (draw, routes)
 
     def _geometry(self):
         """(robot start, goal (2,) m, walls (W, 4) m, the periodic length or None)."""
@@ -234,7 +244,7 @@ class NavgroundHumans:
     def reset(self, seed: int) -> tuple[Episode, Crowd]:
         """A new episode from seed (the same seed, the same episode, bit for bit) and its first frame."""
         self._seed = whole("seed", seed, 0)
-        self._run, self.episode = self._build(self._seed)
+        self._run, self.episode, self._found = self._build(self._seed)
         self._frames = [self._run.frame()]  # invisible robot: computed ahead as far as anyone asked
         self._robot: list[tuple[np.ndarray, np.ndarray]] = []  # visible robot: its states, one a step
         self._k = 0
@@ -267,7 +277,7 @@ class NavgroundHumans:
             raise InputError("call reset(seed) before future()")
         every, count = future_steps(horizon, step, self.dt)
         if self.robot_visible:
-            run, _ = self._build(self._seed)
+            run, _, _ = self._build(self._seed, self._found)
             for p, v in self._robot:
                 run.advance(p, v)
             p, v = self._robot[-1] if self._robot else (self.episode.robot_start, np.zeros(2))
