@@ -28,8 +28,8 @@ import numpy as np
 
 from sfmnn.data.crowd import CrowdConfig, draw_crowd, record, room_for, start_state
 from sfmnn.errors import InputError
-from sfmnn.navigate.human_sources import draw_seed, future_steps, positions_by_id, positive, whole
-from sfmnn.navigate.humans import Crowd, Episode
+from sfmnn.navigate.human_sources import SimulatedHumans, draw_seed, positive, whole
+from sfmnn.navigate.humans import Episode
 from sfmnn.world.crowds import LAYOUTS, make_layout
 from sfmnn.world.navigation import plan_goal
 from sfmnn.world.robot import RobotAvoidance
@@ -50,7 +50,7 @@ def _record(nav, plan, state, walkers, robot_position, robot_velocity, law, *, c
     return after, run
 
 
-class CrowdHumans:
+class CrowdHumans(SimulatedHumans):
     """sfmnn's crowd walkers for closed-loop episodes (the Humans protocol; the module docstring gives the
     layouts and the robot's crossings).
 
@@ -74,7 +74,6 @@ class CrowdHumans:
         law = RobotAvoidance() if self.robot_visible else RobotAvoidance(strength_m_s2=0.0, obstacle_u0_m2_s2=0.0)  # unseen: no push, exactly
         self.law = law.terms(self.robot_radius)
         self.nav = self.layout.navigator()
-        self.episode: Episode | None = None
 
     def _draw(self, seed: int) -> dict:
         start = np.asarray(CROSSINGS[self.layout_name][0])
@@ -84,29 +83,40 @@ class CrowdHumans:
                 return walkers
         raise InputError(f"{self.people} walkers leave no room {START_CLEARANCE:g} m around the robot's start in the {self.layout_name}; use fewer")
 
-    def reset(self, seed: int) -> tuple[Episode, Crowd]:
-        """A new episode from seed (the same seed, the same episode, bit for bit) and its first frame."""
-        walkers = self._draw(whole("seed", seed, 0))
+    # --- SimulatedHumans' hooks ---------------------------------------------------------------------
+
+    def _start(self, seed: int) -> tuple[Episode, tuple]:
+        walkers = self._draw(seed)
         self._walkers = {k: jnp.asarray(walkers[k], jnp.float32) for k in ("start", "goal", "v_d", "tau", "mass", "radius")}
-        self._radii = np.asarray(walkers["radius"], np.float32).astype(np.float64)
+        self._radius = np.asarray(walkers["radius"], np.float32).astype(np.float64)
         self._plan = plan_goal(self.nav, self._walkers["goal"])
         self._room = self.cfg.run_length
         start, goal = (np.asarray(x, np.float64) for x in CROSSINGS[self.layout_name])
         walls = np.asarray(self.layout.walls, np.float64).reshape(-1, 4)
         distance = float(np.linalg.norm(goal - start))
-        self.episode = Episode(f"crowd-{self.layout_name}", start, goal, walls, max(25.0, 3 * distance / self.robot_speed),
-                               robot_radius=self.robot_radius, person_radius=0.3)
-        state = start_state(self.nav, self._walkers)
-        self._k = 0
-        self._robot = (start, np.zeros(2))  # the robot's last known state
-        self._states = [state]  # invisible robot: computed ahead as far as anyone asked; visible: the present one
-        self._frames = [self._frame(state)]
-        return self.episode, self._crowd(0, self._frames[0])
+        episode = Episode(f"crowd-{self.layout_name}", start, goal, walls, max(25.0, 3 * distance / self.robot_speed),
+                          robot_radius=self.robot_radius, person_radius=0.3)
+        self._state = start_state(self.nav, self._walkers)  # the newest computed
+        return episode, self._frame(self._state)
 
-    def _advance(self, state, robot):
-        """The state one recording step after state, the robot at robot = (position, velocity) moving on
-        at that velocity through it."""
-        p, v = (jnp.asarray(x, jnp.float32) for x in robot)
+    def _advance(self, robot_position, robot_velocity) -> tuple:
+        self._state = self._record(self._state, robot_position, robot_velocity)
+        return self._frame(self._state)
+
+    def _visible_future(self, robot_position, robot_velocity, steps: int) -> list:
+        state, frames = self._state, []  # a copy: the state is immutable arrays
+        for j in range(steps):
+            state = self._record(state, robot_position + robot_velocity * self.dt * j, robot_velocity)
+            frames.append(self._frame(state))
+        return frames
+
+    def _radii(self, ids) -> np.ndarray:
+        return self._radius[list(ids)]
+
+    def _record(self, state, robot_position, robot_velocity):
+        """The state one recording step after state, the robot at robot_position moving on at
+        robot_velocity through it."""
+        p, v = jnp.asarray(robot_position, jnp.float32), jnp.asarray(robot_velocity, jnp.float32)
         while True:
             after, run = _record(self.nav, self._plan, state, self._walkers, p, v, self.law, cfg=self.cfg, run_length=self._room)
             grown = room_for(int(run), self._room, self.people, self.cfg.cutoff)
@@ -115,53 +125,11 @@ class CrowdHumans:
             self._room = grown  # the neighbour runs overflowed: this step again with more room
 
     def _frame(self, state) -> tuple[tuple, np.ndarray, np.ndarray]:
+        """(ids, positions, velocities) of the walkers present in state (not yet at their goals)."""
         p, v, here = (np.asarray(x) for x in state)
         present = here & (np.linalg.norm(p - np.asarray(self._walkers["goal"]), axis=-1) >= self.cfg.goal_radius)
         ids = np.flatnonzero(present)
         return tuple(int(i) for i in ids), p[ids].astype(np.float64), v[ids].astype(np.float64)
-
-    def _crowd(self, k: int, frame) -> Crowd:
-        ids, positions, velocities = frame
-        return Crowd(k * self.dt, ids, positions, velocities, self._radii[list(ids)])
-
-    def _ahead(self, last: int) -> None:
-        while len(self._states) <= last:
-            self._states.append(self._advance(self._states[-1], self._robot))
-            self._frames.append(self._frame(self._states[-1]))
-
-    def step(self, robot_position: np.ndarray, robot_velocity: np.ndarray) -> Crowd:
-        """The walkers dt s later. robot_position (2,) m and robot_velocity (2,) m/s: the robot's state at
-        the last frame's stamp; a visible robot moves on at that velocity through the step, and the
-        walkers avoid it meanwhile."""
-        if self.episode is None:
-            raise InputError("call reset(seed) before step()")
-        robot = (np.asarray(robot_position, np.float64).reshape(2), np.asarray(robot_velocity, np.float64).reshape(2))
-        self._k += 1
-        if self.robot_visible:
-            self._robot = robot
-            self._states = [self._advance(self._states[0], robot)]
-            self._frames = [self._frame(self._states[0])]
-            return self._crowd(self._k, self._frames[0])
-        self._ahead(self._k)
-        return self._crowd(self._k, self._frames[self._k])
-
-    def future(self, horizon: float, step: float) -> np.ndarray:
-        """(n, H, 2) m: where the walkers of the last frame are at its stamp + step, ..., + horizon (NaN once
-        gone); a visible robot keeps its last velocity meanwhile (a copy of the crowd run forward)."""
-        if self.episode is None:
-            raise InputError("call reset(seed) before future()")
-        every, count = future_steps(horizon, step, self.dt)
-        if self.robot_visible:
-            (p, v), state, frames = self._robot, self._states[0], []
-            p = p + v * self.dt if self._k > 0 else p  # its last state was a step ago (at reset it stands at its start)
-            for j in range(every * count):
-                state = self._advance(state, (p + v * self.dt * j, v))
-                frames.append(self._frame(state))
-            now = self._frames[0]
-        else:
-            self._ahead(self._k + every * count)
-            frames, now = self._frames[self._k + 1:], self._frames[self._k]
-        return positions_by_id(now[0], frames, every, count)
 
 
 __all__ = ["CROSSINGS", "CrowdHumans"]

@@ -43,8 +43,8 @@ from __future__ import annotations
 import numpy as np
 
 from sfmnn.errors import InputError
-from sfmnn.navigate.human_sources import draw_seed, future_steps, positions_by_id, positive, whole
-from sfmnn.navigate.humans import Crowd, Episode
+from sfmnn.navigate.human_sources import SimulatedHumans, draw_seed, positive, whole
+from sfmnn.navigate.humans import Episode
 
 SCENARIOS = ("circle", "cross", "corridor")
 ALIASES = {"circle-stop": ("circle", "stop"), "circle-wander": ("circle", "wander")}
@@ -85,7 +85,7 @@ class _Run:
         return tuple(int(i) for i in self.ids), self.positions.copy(), velocities
 
     def advance(self, robot_position, robot_velocity) -> None:
-        if self.robot is not None:
+        if self.robot is not None:  # placed where step() says, moving as it says
             self.robot.position = np.asarray(robot_position, np.float64)
             self.robot.velocity = np.asarray(robot_velocity, np.float64)
         self.world.update(self.dt)
@@ -95,7 +95,7 @@ class _Run:
         self.positions = after
 
 
-class NavgroundHumans:
+class NavgroundHumans(SimulatedHumans):
     """navground's people for closed-loop episodes (the Humans protocol; the module docstring gives the
     scenarios and their sources).
 
@@ -125,7 +125,6 @@ class NavgroundHumans:
         self.robot_speed, self.dt = positive("robot_speed (m/s)", robot_speed), positive("dt (s)", dt)
         self.v_pref, self.radius = positive("v_pref (m/s)", v_pref), positive("radius (m)", radius)
         _navground()  # refuse now, before any episode
-        self.episode: Episode | None = None
 
     # --- the scenarios -------------------------------------------------------------------------------
 
@@ -235,61 +234,29 @@ class NavgroundHumans:
                           [-CORRIDOR_LENGTH, CORRIDOR_WIDTH, 2 * CORRIDOR_LENGTH, CORRIDOR_WIDTH]])  # navground's
         return np.array([4.0, y]), np.array([CORRIDOR_LENGTH - 4.0, y]), walls, CORRIDOR_LENGTH
 
-    # --- the protocol ---------------------------------------------------------------------------------
+    # --- SimulatedHumans' hooks ---------------------------------------------------------------------
 
-    def _crowd(self, k: int, frame) -> Crowd:
-        ids, positions, velocities = frame
-        return Crowd(k * self.dt, ids, positions, velocities, np.full(len(ids), self.radius))
+    def _start(self, seed: int) -> tuple[Episode, tuple]:
+        self._seed = seed
+        self._run, episode, self._found = self._build(seed)
+        return episode, self._run.frame()
 
-    def reset(self, seed: int) -> tuple[Episode, Crowd]:
-        """A new episode from seed (the same seed, the same episode, bit for bit) and its first frame."""
-        self._seed = whole("seed", seed, 0)
-        self._run, self.episode, self._found = self._build(self._seed)
-        self._frames = [self._run.frame()]  # invisible robot: computed ahead as far as anyone asked
-        self._robot: list[tuple[np.ndarray, np.ndarray]] = []  # visible robot: its states, one a step
-        self._k = 0
-        return self.episode, self._crowd(0, self._frames[0])
+    def _advance(self, robot_position, robot_velocity) -> tuple:
+        self._run.advance(robot_position, robot_velocity)
+        return self._run.frame()
 
-    def _ahead(self, last: int) -> None:
-        while len(self._frames) <= last:
-            self._run.advance(None, None)
-            self._frames.append(self._run.frame())
+    def _visible_future(self, robot_position, robot_velocity, steps: int) -> list:
+        run, _, _ = self._build(self._seed, self._found)  # navground's world cannot be copied: the episode replayed
+        for p, v in self._history:
+            run.advance(p, v)
+        frames = []
+        for j in range(steps):
+            run.advance(robot_position + robot_velocity * self.dt * j, robot_velocity)
+            frames.append(run.frame())
+        return frames
 
-    def step(self, robot_position: np.ndarray, robot_velocity: np.ndarray) -> Crowd:
-        """The people dt s later. robot_position (2,) m and robot_velocity (2,) m/s: the robot's state at
-        the last frame's stamp, which people sense (when visible) while they decide their next dt."""
-        if self.episode is None:
-            raise InputError("call reset(seed) before step()")
-        p, v = np.asarray(robot_position, np.float64).reshape(2), np.asarray(robot_velocity, np.float64).reshape(2)
-        self._k += 1
-        if self.robot_visible:
-            self._robot.append((p, v))
-            self._run.advance(p, v)
-            self._frames = [self._run.frame()]
-            return self._crowd(self._k, self._frames[0])
-        self._ahead(self._k)
-        return self._crowd(self._k, self._frames[self._k])
-
-    def future(self, horizon: float, step: float) -> np.ndarray:
-        """(n, H, 2) m: where the people of the last frame are at its stamp + step, ..., + horizon (NaN once
-        gone); a visible robot keeps its last velocity meanwhile (see the module docstring)."""
-        if self.episode is None:
-            raise InputError("call reset(seed) before future()")
-        every, count = future_steps(horizon, step, self.dt)
-        if self.robot_visible:
-            run, _, _ = self._build(self._seed, self._found)
-            for p, v in self._robot:
-                run.advance(p, v)
-            p, v = self._robot[-1] if self._robot else (self.episode.robot_start, np.zeros(2))
-            frames = []
-            for j in range(1, every * count + 1):  # the robot at stamp k + j - 1: the last known state moved on
-                run.advance(p + v * self.dt * j if self._robot else p, v)
-                frames.append(run.frame())
-            now = self._frames[0]
-        else:
-            self._ahead(self._k + every * count)
-            frames, now = self._frames[self._k + 1:], self._frames[self._k]
-        return positions_by_id(now[0], frames, every, count)
+    def _radii(self, ids) -> np.ndarray:
+        return np.full(len(ids), self.radius)
 
 
 __all__ = ["BEHAVIOURS", "MOTIONS", "NavgroundHumans", "SCENARIOS"]
