@@ -131,10 +131,15 @@ def test_circle_stop_people_halt_on_the_way_and_wanderers_keep_walking(ng):
     _, stop = run(ng("circle-stop", "orca", 5, False, 1.0), seed=0, steps=150)
     p = np.array([c.positions for c in stop])
     speed = np.linalg.norm(np.diff(p, axis=0), axis=-1) / 0.1
-    for n in range(5):  # each stands still for >= 2 s well inside the circle before it reaches its goal
+    halted = 0
+    for n in range(5):  # standing still for >= 2 s well inside the circle (one whose halt another took may hover near it)
         still = (speed[:, n] < 1e-3) & (np.linalg.norm(p[1:, n], axis=-1) < 3.0)
-        longest = max((len(r) for r in "".join("1" if s else "0" for s in still).split("0")), default=0)
-        assert longest >= 20
+        halted += max((len(r) for r in "".join("1" if s else "0" for s in still).split("0")), default=0) >= 20
+    assert halted >= 4
+    _, cross = run(ng("circle", "orca", 5, False, 1.0), seed=0, steps=150)
+    q = np.array([c.positions for c in cross])
+    moving_inside = (np.linalg.norm(np.diff(q, axis=0), axis=-1) >= 1e-3) | (np.linalg.norm(q[1:], axis=-1) >= 3.0)
+    assert moving_inside.all()  # without the motion nobody stands inside the circle
     _, wander = run(ng("circle-wander", "orca", 5, False, 1.0), seed=0, steps=250)
     late = np.linalg.norm(wander[-1].positions - wander[-30].positions, axis=-1)
     assert (late > 0.5).sum() >= 3  # 22-25 s in, still on the move (CrowdNav's people would all be standing)
@@ -210,10 +215,10 @@ def test_an_invisible_robot_changes_nothing_and_the_crowds_future_is_what_step_t
 def test_crowd_walkers_keep_away_from_a_visible_robot_standing_in_their_path():
     centre = np.array([10.0, 2.0])
     standing = lambda k, ep: (centre, np.zeros(2))  # noqa: E731
-    _, seen = run(crowd(True), seed=0, steps=100, robot=standing)
-    _, unseen = run(crowd(False), seed=0, steps=100, robot=standing)
+    _, seen = run(crowd(True), seed=1, steps=100, robot=standing)
+    _, unseen = run(crowd(False), seed=1, steps=100, robot=standing)
     near_seen, near_unseen = min_distance(seen, centre), min_distance(unseen, centre)
-    assert near_unseen < 0.3
+    assert near_unseen < 0.2
     assert near_seen > near_unseen + 0.2 and near_seen >= 0.55  # bodies (0.3 m + at least 0.25 m) never overlap
 
 

@@ -25,8 +25,9 @@ def whole(name: str, value, low: int) -> int:
 
 
 def draw_seed(seed: int, attempt: int) -> int:
-    """The episode's attempt-th draw seed (uint32), independent across episodes and attempts."""
-    return int(np.random.SeedSequence((seed, attempt)).generate_state(1)[0])
+    """The episode's attempt-th draw seed (below 2^31: navground takes a C int), independent across
+    episodes and attempts."""
+    return int(np.random.SeedSequence((seed, attempt)).generate_state(1)[0] >> 1)
 
 
 def future_steps(horizon: float, step: float, dt: float) -> tuple[int, int]:
