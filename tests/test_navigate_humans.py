@@ -269,3 +269,10 @@ def test_without_navground_the_navground_humans_are_refused_in_one_line_naming_t
     with pytest.raises(InputError, match=r"navground is not installed: pip install -e \.\[navigate\]") as info:
         NavgroundHumans("circle", "orca", 5, False, 1.0)
     assert "\n" not in str(info.value)
+
+
+def test_every_seed_resets_navgrounds_own_scenarios(ng):
+    for scenario in ("cross", "corridor"):
+        humans = ng(scenario, "orca", 10, False, 1.0)
+        for seed in range(20):  # navground's scenarios take a C int seed: the draws must stay below 2^31
+            assert len(humans.reset(seed)[1].ids) == 10
