@@ -196,6 +196,17 @@ def test_crowd_walkers_keep_between_the_corridor_walls_and_leave_at_their_goals(
         assert speed.max() <= 1.6 * 1.3  # v_d at most 1.6 m/s
 
 
+def test_the_crowd_with_an_unseen_robot_is_the_simulators_own_recording_bit_for_bit():
+    from sfmnn.data.crowd import CrowdConfig, simulate_walkers
+
+    humans = crowd(False)
+    _, frames = run(humans, seed=0, steps=30)
+    recorded = simulate_walkers(humans.layout, humans._draw(0), CrowdConfig(peds=12, seconds=3.0)).positions
+    for c, p in zip(frames, recorded, strict=True):
+        present = tuple(int(i) for i in np.flatnonzero(np.isfinite(p[:, 0])))
+        assert c.ids == present and c.positions.tobytes() == p[list(present)].astype(np.float64).tobytes()
+
+
 def test_an_invisible_robot_changes_nothing_and_the_crowds_future_is_what_step_then_produces():
     humans = crowd(False)
     _, frames = run(humans, seed=1, steps=10)
