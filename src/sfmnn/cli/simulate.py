@@ -12,7 +12,9 @@ def cmd_simulate(args) -> None:
     from sfmnn.files import check_writable
     from sfmnn.world.scenes import make_scene
 
-    crowd_only = [flag for flag, value in (("--layout", args.layout), ("--peds", args.peds), ("--seconds", args.seconds)) if value is not None]
+    crowd_only = [flag for flag, value in (("--layout", args.layout), ("--scene", args.scene_file), ("--peds", args.peds),
+                                           ("--seconds", args.seconds), ("--size", args.size), ("--width", args.width),
+                                           ("--length", args.length)) if value is not None]
     if args.scene == "crowd":
         return _simulate_crowd(args)
     if crowd_only:
@@ -33,22 +35,56 @@ def cmd_simulate(args) -> None:
 def _simulate_crowd(args) -> None:
     from sfmnn.data.crowd import CrowdConfig, simulate_crowd
     from sfmnn.files import check_writable
-    from sfmnn.world.crowds import make_layout
 
-    if args.layout is None:
-        raise InputError("sfmnn simulate crowd needs --layout (corridor, crossing, bottleneck or plaza)")
     if args.sims is not None or args.initial != "random":
         raise InputError("--sims and --initial belong to the paper's scenes; a crowd takes --peds and --seconds")
-    cfg = CrowdConfig(peds=args.peds or 100, seconds=args.seconds or 20.0, seed=args.seed)
-    layout = make_layout(args.layout)
+    layout = _crowd_layout(args)
+    peds = int(layout.flow_counts(args.peds or 100).sum())
+    cfg = CrowdConfig(peds=peds, seconds=args.seconds or 20.0, seed=args.seed)
     check_writable(args.out)
     crowd = simulate_crowd(layout, cfg)
     crowd.save(args.out)
     left = crowd.arrived
-    summary = {"path": str(args.out), "layout": args.layout, "peds": cfg.peds, "seconds": cfg.seconds, "seed": cfg.seed,
+    summary = {"path": str(args.out), "layout": layout.name, "peds": cfg.peds, "seconds": cfg.seconds, "seed": cfg.seed,
                "samples": int(crowd.positions.shape[0]), "reached_goal": left}
-    emit(args, summary, f"wrote {args.out}: {plural(cfg.peds, 'walker')} in the {args.layout} for {cfg.seconds:g} s, "
+    emit(args, summary, f"wrote {args.out}: {plural(cfg.peds, 'walker')} in the {layout.name} for {cfg.seconds:g} s, "
                          f"{left} reached their goal")
+
+
+def _crowd_layout(args):
+    """The layout of `sfmnn simulate crowd`: a scene file (--scene, checked) or a built-in --layout at
+    its --size / --width / --length, with the walkers checked to fit their start places."""
+    from sfmnn.world.crowds import layout_size, make_layout
+
+    sizing = [f for f, v in (("--size", args.size), ("--width", args.width), ("--length", args.length)) if v is not None]
+    if args.scene_file is not None:
+        from sfmnn.world.crowd_scene import read_scene
+
+        if args.layout is not None:
+            raise InputError("give --layout (a built-in) or --scene (a scene file), not both")
+        if sizing:
+            raise InputError(f"{', '.join(sizing)} resize a built-in --layout; a scene file's geometry is its own")
+        layout = read_scene(args.scene_file)
+        if layout.counts is not None and args.peds is not None:
+            raise InputError(f"{args.scene_file} gives each flow's count ({int(sum(layout.counts))} walkers in all); drop --peds")
+        problem = layout.fit_problem(args.peds or 100)
+        if problem:
+            raise InputError(f"{args.scene_file}: {problem}; at most {layout.most_walkers()} walkers fit: enlarge the spawn areas "
+                             "or use fewer --peds")
+        return layout
+    if args.layout is None:
+        raise InputError("sfmnn simulate crowd needs --layout (corridor, crossing, bottleneck or plaza) or --scene FILE")
+    size = layout_size(args.layout, args.size, args.width, args.length)
+    layout = make_layout(args.layout, **size)
+    peds = args.peds or 100
+    problem = layout.fit_problem(peds)
+    if problem:
+        hint = next((f"--size {s:g}" for s in [round(1 + 0.1 * i, 1) * (args.size or 1.0) for i in range(1, 91)]
+                     if make_layout(args.layout, **layout_size(args.layout, s, args.width, args.length)).fit_problem(peds) is None),
+                    "a larger --size")
+        raise InputError(f"layout {args.layout}: {problem}; at most {layout.most_walkers()} walkers fit: use fewer --peds, "
+                         f"or {hint} makes room for {peds}")
+    return layout
 
 
 def cmd_animate(args) -> None:
@@ -81,9 +117,16 @@ def cmd_animate(args) -> None:
 
 
 def cmd_info(args) -> None:
-    from sfmnn.data.synthetic import load_dataset
+    from sfmnn.files import file_kind
 
-    summary = load_dataset(args.path).summary() | {"path": str(args.path)}
+    if file_kind(args.path) == "crowd":
+        from sfmnn.data.crowd import load_crowd
+
+        summary = load_crowd(args.path).summary() | {"path": str(args.path)}
+    else:
+        from sfmnn.data.synthetic import load_dataset
+
+        summary = load_dataset(args.path).summary() | {"path": str(args.path)}
     lines = [f"{k}: {v}" for k, v in summary.items()]
     emit(args, summary, "\n".join(lines))
 
@@ -121,7 +164,13 @@ def add_commands(command) -> None:
     p.add_argument("--sims", type=positive_int, help="number of runs (default: 800 open, 1200 cross, 300 hallway)")
     p.add_argument("--layout", choices=["corridor", "crossing", "bottleneck", "plaza"],
                    help="crowd: corridor (two opposite flows), crossing (flows at 90 deg), bottleneck (a door), plaza (random goals)")
-    p.add_argument("--peds", type=positive_int, help="crowd: number of walkers (default 100)")
+    p.add_argument("--scene", dest="scene_file", type=Path,
+                   help="crowd: a scene file (.json or .toml: walkable area, obstacles, spawn and goal areas; docs/simulator.md)")
+    p.add_argument("--size", type=positive_float, help="crowd: scale a built-in --layout's lengths by this factor (not the door)")
+    p.add_argument("--width", type=positive_float, help="crowd: a built-in layout's width, m (corridor, crossing: the corridors')")
+    p.add_argument("--length", type=positive_float,
+                   help="crowd: a built-in layout's length, m (corridor; crossing: each arm; bottleneck, plaza: the square's side)")
+    p.add_argument("--peds", type=positive_int, help="crowd: number of walkers (default 100; a scene file may give each flow's count)")
     p.add_argument("--seconds", type=positive_float, help="crowd: simulated time, s (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--initial", choices=["random", "walking"], default="random",
@@ -136,8 +185,8 @@ def add_commands(command) -> None:
     p.add_argument("--every", type=positive_int, default=1, help="one frame per this many recorded steps (default 1)")
     p.add_argument("--runs", type=positive_int, default=20, help="a dataset: how many runs (default 20)")
 
-    p = command("info", cmd_info, "describe a dataset file")
-    p.add_argument("path", type=Path, help="dataset file")
+    p = command("info", cmd_info, "describe a dataset or a crowd file")
+    p.add_argument("path", type=Path, help="dataset file (sfmnn simulate) or crowd file (sfmnn simulate crowd)")
 
     p = command("plot", cmd_plot, "draw a dataset's scene and a sample of its trajectories")
     p.add_argument("path", type=Path, help="dataset file")

@@ -27,15 +27,15 @@ import numpy as np
 
 from sfmnn import files
 from sfmnn.errors import DataFileError, InputError
-from sfmnn.world.crowds import CrowdLayout, make_layout
+from sfmnn.world.crowd_scene import scene_document, scene_layout
+from sfmnn.world.crowds import SPACING, CrowdLayout, make_layout
 from sfmnn.world.navigation import Navigator, desired_direction, plan_goal
 from sfmnn.world.neighbours import TOO_WIDE, cell_runs
 from sfmnn.world.physics import WallParams, attraction_force, semi_implicit_step, wall_force
 from sfmnn.world.social import AnisotropicRepulsion, BodyContact, social_acceleration_m_s2
 
 KIND = "crowd"
-VERSION = 1
-SPACING = 0.75  # m between start sites (> the largest body diameter, 0.7 m)
+VERSION = 2  # 2: the layout's geometry in meta["scene"] (custom layouts load); 1: a built-in layout's name and size
 CHUNK = 50  # recorded steps integrated per compiled call (an overflowing chunk is redone with more room)
 
 
@@ -100,8 +100,31 @@ class Crowd:
     def save(self, path) -> Path:
         tensors = {k: getattr(self, k) for k in ("positions", "velocities", "flow", "goal", "v_d", "tau", "mass", "radius")}
         tensors["walls"] = self.layout.walls.astype(np.float64)
-        meta = {"layout": self.layout.name, "size": self.layout.size, "dt": self.dt, "config": self.config}
+        meta = {"layout": self.layout.name, "size": self.layout.size, "scene": scene_document(self.layout), "dt": self.dt,
+                "config": self.config}
         return files.save(path, tensors, KIND, VERSION, meta)
+
+    def summary(self) -> dict:
+        """What `sfmnn info` prints: the layout, walkers per flow, time, arrivals, extent (m)."""
+        counts = np.bincount(self.flow, minlength=len(self.layout.flows))
+        pts = np.concatenate([self.positions[np.isfinite(self.positions).all(-1)], self.layout.walls.reshape(-1, 2)])
+        return {"kind": "crowd", "layout": self.layout.name, "walkers": int(self.positions.shape[1]),
+                "flows": {f.label: int(c) for f, c in zip(self.layout.flows, counts)}, "seconds": float((len(self.positions) - 1) * self.dt),
+                "dt": float(self.dt), "samples": int(self.positions.shape[0]), "reached_goal": self.arrived,
+                "walls": int(len(self.layout.walls)), "extent_m": np.round(np.concatenate([pts.min(0), pts.max(0)]), 3).tolist(),
+                "seed": self.config.get("seed")}
+
+    def to_dataframe(self):
+        """The trajectories as a pandas DataFrame (sfmnn.data.crowd_tracks.to_dataframe)."""
+        from sfmnn.data.crowd_tracks import to_dataframe
+
+        return to_dataframe(self)
+
+    def to_pedpy(self):
+        """The trajectories as a pedpy.TrajectoryData (sfmnn.data.crowd_tracks.to_pedpy; needs pedpy)."""
+        from sfmnn.data.crowd_tracks import to_pedpy
+
+        return to_pedpy(self)
 
 
 def crowd_config(crowd: Crowd) -> CrowdConfig:
@@ -123,7 +146,8 @@ def load_crowd(path) -> Crowd:
     """A crowd file written by Crowd.save (checked: kind, version, shapes)."""
     t, meta = files.load(path, KIND, VERSION)
     try:
-        layout = make_layout(meta["layout"], **meta["size"])
+        # version 2 keeps the geometry itself; version 1 files name a built-in layout
+        layout = scene_layout(meta["scene"], str(path)) if "scene" in meta else make_layout(meta["layout"], **meta["size"])
         dt, config = float(meta["dt"]), dict(meta["config"])
     except (KeyError, TypeError, ValueError, InputError) as exc:
         raise DataFileError(path, f"crowd metadata is incomplete or wrong ({exc})") from None
@@ -136,17 +160,16 @@ def load_crowd(path) -> Crowd:
 
 
 def draw_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> dict[str, np.ndarray]:
-    """Every walker's flow, start, goal, v_d, tau, mass and radius from Generator(cfg.seed)."""
+    """Every walker's flow, start, goal, v_d, tau, mass and radius from Generator(cfg.seed). The
+    walkers are split over the flows by the layout's counts (or cfg.peds evenly), in random order."""
     rng = np.random.default_rng(cfg.seed)
-    n = cfg.peds
-    flow = rng.integers(0, len(layout.flows), n).astype(np.int32)
+    flow = rng.permutation(np.repeat(np.arange(len(layout.flows)), layout.flow_counts(cfg.peds))).astype(np.int32)
+    n = len(flow)
     start, goal = np.zeros((n, 2)), np.zeros((n, 2))
     taken: set = set()  # lattice sites (i, j) already given: flows may share a start area
     for k, f in enumerate(layout.flows):
         mine = np.flatnonzero(flow == k)
-        lo, hi = np.asarray(f.start.lo) / SPACING + 0.5, np.asarray(f.start.hi) / SPACING - 0.5
-        grid = np.stack(np.meshgrid(*(np.arange(np.ceil(lo[i] - 1e-9), np.floor(hi[i] + 1e-9) + 1) for i in (0, 1)),
-                                    indexing="ij"), -1).reshape(-1, 2).astype(np.int64)
+        grid = layout.start_sites(k, SPACING)
         free = grid[[tuple(g) not in taken for g in grid]] if taken else grid
         if len(mine) > len(free):
             raise InputError(f"layout {layout.name}: {len(mine)} walkers do not fit the {len(free)} free start places of its "
@@ -154,7 +177,7 @@ def draw_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> dict[str, np.ndarray]:
         chosen = free[rng.choice(len(free), len(mine), replace=False)]
         taken.update(map(tuple, chosen))
         start[mine] = chosen * SPACING
-        goal[mine] = np.asarray(f.goal.lo) + rng.uniform(size=(len(mine), 2)) * (np.asarray(f.goal.hi) - np.asarray(f.goal.lo))
+        goal[mine] = layout.goal_points(k, rng, len(mine))
     draw = {name: rng.uniform(*getattr(cfg, name), n) for name in ("v_d", "tau", "mass", "radius")}
     return {"flow": flow, "start": start, "goal": goal} | draw
 

@@ -2,7 +2,8 @@
 GIF (matplotlib + pillow, always there) or an MP4 (where ffmpeg is installed).
 
 Each frame shows the walls, every walker present as a dot (its body to scale for a crowd), a tail of
-its last `tail_s` seconds fading out, and its goal as a cross; for a prediction, the predicted path
+its last `tail_s` seconds fading out, and its goal as a cross; a crowd's walkers are coloured by
+their flow, named in a legend (others: a colour per walker); for a prediction, the predicted path
 ahead of each walker fades with time and the probable modes with their probability.
 """
 
@@ -37,6 +38,8 @@ class Film:
     t0: float = 0.0  # s, the time of the first frame
     robot: np.ndarray | None = None
     robot_radius: float = 0.3
+    groups: np.ndarray | None = None  # (N,) int: each walker's group (a crowd's flow), one colour each, in a legend
+    group_names: tuple[str, ...] = ()
 
 
 def animate(film: Film, out, fps: float = 10.0, every: int = 1, tail_s: float = 2.0) -> Path:
@@ -68,7 +71,14 @@ def animate(film: Film, out, fps: float = 10.0, every: int = 1, tail_s: float = 
     if film.goals is not None:
         ax.scatter(film.goals[:, 0], film.goals[:, 1], marker="x", s=12, color="tab:green", alpha=0.4)
     n = p.shape[1]
-    colours = plt.get_cmap("tab10")(np.arange(n) % 10)
+    colours = plt.get_cmap("tab10")((np.arange(n) if film.groups is None else np.asarray(film.groups)) % 10)
+    handles = []
+    if film.groups is not None:  # one legend entry per group that has walkers
+        from matplotlib.lines import Line2D
+
+        for g in np.unique(film.groups):
+            name = film.group_names[g] if g < len(film.group_names) else f"group {g}"
+            handles.append(Line2D([], [], ls="", marker="o", color=plt.get_cmap("tab10")(g % 10), label=name))
     fig.canvas.draw()  # lay the axes out, so that a metre's length on screen is known
     points_per_m = ax.get_window_extent().width / (hi[0] - lo[0]) * 72 / fig.dpi
     size = 8.0 if film.radius is None else (2 * film.radius * points_per_m) ** 2  # bodies to scale (marker area, points^2)
@@ -78,7 +88,9 @@ def animate(film: Film, out, fps: float = 10.0, every: int = 1, tail_s: float = 
         ax.plot(film.robot[:, 0], film.robot[:, 1], ls="--", color="dimgray", lw=1)
         robot = ax.scatter([np.nan], [np.nan], s=(2 * film.robot_radius * points_per_m) ** 2, marker="s", color="dimgray",
                            zorder=3, label="robot")
-        ax.legend(loc="upper right", fontsize=8)
+        handles.append(robot)
+    if handles:
+        ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.8)
     tails = LineCollection([], linewidths=1.5, zorder=2)
     ax.add_collection(tails)
     if film.ahead is not None:  # the predicted paths, fading with time ahead
@@ -123,8 +135,9 @@ def animate(film: Film, out, fps: float = 10.0, every: int = 1, tail_s: float = 
 
 
 def crowd_film(crowd) -> Film:
-    """A crowd (sfmnn.data.crowd.Crowd): every walker, its body and goal, the layout's walls."""
-    return Film(crowd.positions, crowd.dt, crowd.layout.walls, crowd.goal, crowd.radius, title=f"{crowd.layout.name}")
+    """A crowd (sfmnn.data.crowd.Crowd): every walker, its body and goal, the layout's walls; coloured by flow."""
+    return Film(crowd.positions, crowd.dt, crowd.layout.walls, crowd.goal, crowd.radius, title=f"{crowd.layout.name}",
+                groups=np.asarray(crowd.flow), group_names=tuple(f.label for f in crowd.layout.flows))
 
 
 def dataset_film(dataset, runs: int = 20) -> Film:
