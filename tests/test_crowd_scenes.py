@@ -198,3 +198,21 @@ def test_a_scene_refuses_unknown_keys_and_mixed_counts():
     del doc["flows"][1]["count"]
     with pytest.raises(InputError, match='give every flow a "count" or none'):
         scene_layout(doc, "hall.json")
+
+
+def test_a_custom_layout_built_in_python_is_described_and_animated_again(tmp_path, capsys):
+    from sfmnn.data.crowd import Crowd
+    from sfmnn.world.crowds import CrowdLayout, Flow
+    from sfmnn.world.scenes import Area, polyline_segments
+
+    walls = polyline_segments(((0, 0), (10, 0), (10, 5), (0, 5), (0, 0)), ((4, 2), (6, 2), (6, 3), (4, 3), (4, 2)))
+    layout = CrowdLayout("hall_with_pillar", walls, (Flow(Area("west", (0, 0), (3, 5)), Area("east", (8, 1), (10, 4))),))
+    t, n = 4, 3
+    p = np.stack([np.stack([np.full(n, 1.0 + k), np.arange(n) + 1.0], -1) for k in range(t)]).astype(np.float32)
+    crowd = Crowd(layout, p, np.ones_like(p), np.zeros(n, np.int32), np.full((n, 2), 9.0, np.float32),
+                  *(np.full(n, v, np.float32) for v in (1.3, 0.5, 70.0, 0.3)), dt=0.1, config={"seed": 0})
+    path = crowd.save(tmp_path / "c.safetensors")
+    again = load_crowd(path)
+    assert again.layout.name == "hall_with_pillar" and np.array_equal(again.layout.walls, walls)
+    assert run(capsys, "info", path)[0] == 0
+    assert run(capsys, "animate", path, "--out", tmp_path / "c.gif")[0] == 0

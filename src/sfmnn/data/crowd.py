@@ -109,7 +109,8 @@ class Crowd:
         counts = np.bincount(self.flow, minlength=len(self.layout.flows))
         pts = np.concatenate([self.positions[np.isfinite(self.positions).all(-1)], self.layout.walls.reshape(-1, 2)])
         return {"kind": "crowd", "layout": self.layout.name, "walkers": int(self.positions.shape[1]),
-                "flows": {f.label: int(c) for f, c in zip(self.layout.flows, counts)}, "seconds": float((len(self.positions) - 1) * self.dt),
+                "flows": {(f.label if [g.label for g in self.layout.flows].count(f.label) == 1 else f"{f.label} ({k})"): int(c)
+                          for k, (f, c) in enumerate(zip(self.layout.flows, counts))}, "seconds": float((len(self.positions) - 1) * self.dt),
                 "dt": float(self.dt), "samples": int(self.positions.shape[0]), "reached_goal": self.arrived,
                 "walls": int(len(self.layout.walls)), "extent_m": np.round(np.concatenate([pts.min(0), pts.max(0)]), 3).tolist(),
                 "seed": self.config.get("seed")}

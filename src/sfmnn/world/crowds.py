@@ -158,10 +158,11 @@ class CrowdLayout:
         """The most walkers that fit the start places when split evenly over the flows (--peds)."""
         sites = self._site_sets(spacing)
         bare = CrowdLayout(self.name, self.walls, self.flows)  # no counts: split evenly
-        n = len(set().union(*sites))
-        while n > 0 and _fit_problem(self, bare.flow_counts(n), sites, spacing) is not None:
-            n -= 1
-        return n
+        lo, hi = 0, len(set().union(*sites))  # each flow's count grows with n: bisect for the last n that fits
+        while lo < hi:
+            mid = (lo + hi + 1) // 2
+            lo, hi = (mid, hi) if _fit_problem(self, bare.flow_counts(mid), sites, spacing) is None else (lo, mid - 1)
+        return lo
 
     def _site_sets(self, spacing: float) -> list[set]:
         return [set(map(tuple, self.start_sites(k, spacing))) for k in range(len(self.flows))]
