@@ -216,3 +216,16 @@ def test_a_custom_layout_built_in_python_is_described_and_animated_again(tmp_pat
     assert again.layout.name == "hall_with_pillar" and np.array_equal(again.layout.walls, walls)
     assert run(capsys, "info", path)[0] == 0
     assert run(capsys, "animate", path, "--out", tmp_path / "c.gif")[0] == 0
+
+
+def test_the_docs_example_scene_is_a_valid_scene():
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "simulator.md").read_text()
+    (block,) = [b for b in re.findall(r"```json\n(.*?)```", text, re.S) if "hall_with_pillar" in b]
+    from sfmnn.world.crowd_scene import check_layout
+
+    layout = scene_layout(json.loads(block), "docs/simulator.md")
+    check_layout(layout, "docs/simulator.md")
+    assert layout.counts == (30, 30) and len(layout.walls) == 8

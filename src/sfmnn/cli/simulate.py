@@ -164,7 +164,7 @@ def add_commands(command) -> None:
     p.add_argument("--sims", type=positive_int, help="number of runs (default: 800 open, 1200 cross, 300 hallway)")
     p.add_argument("--layout", choices=["corridor", "crossing", "bottleneck", "plaza"],
                    help="crowd: corridor (two opposite flows), crossing (flows at 90 deg), bottleneck (a door), plaza (random goals)")
-    p.add_argument("--scene", dest="scene_file", type=Path,
+    p.add_argument("--scene", dest="scene_file", metavar="FILE", type=Path,
                    help="crowd: a scene file (.json or .toml: walkable area, obstacles, spawn and goal areas; docs/simulator.md)")
     p.add_argument("--size", type=positive_float, help="crowd: scale a built-in --layout's lengths by this factor (not the door)")
     p.add_argument("--width", type=positive_float, help="crowd: a built-in layout's width, m (corridor, crossing: the corridors')")
