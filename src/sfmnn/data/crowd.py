@@ -30,8 +30,9 @@ from sfmnn.errors import DataFileError, InputError
 from sfmnn.world.crowds import CrowdLayout, make_layout
 from sfmnn.world.navigation import Navigator, desired_direction, plan_goal
 from sfmnn.world.neighbours import TOO_WIDE, cell_runs
-from sfmnn.world.physics import WallParams, attraction_force, semi_implicit_step, wall_force
-from sfmnn.world.social import AnisotropicRepulsion, BodyContact, social_acceleration_m_s2
+from sfmnn.world.crowd_step import crowd_step
+from sfmnn.world.physics import WallParams
+from sfmnn.world.social import AnisotropicRepulsion, BodyContact
 
 KIND = "crowd"
 VERSION = 1
@@ -161,7 +162,7 @@ def draw_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> dict[str, np.ndarray]:
 
 def record_step(nav: Navigator, plan, p, v, neighbours, v_d, tau, mass, radius, cfg: CrowdConfig, anisotropic):
     """The walkers' state (p, v) (N, 2) m, m/s one recording step (cfg.dt) later: cfg.inner_steps
-    semi-implicit Euler steps of attraction toward e_d (along plan's paths), walls, the anisotropic
+    semi-implicit Euler steps (friction implicit: sfmnn.world.crowd_step) of attraction toward e_d (along plan's paths), walls, the anisotropic
     repulsion (an AnisotropicRepulsion or RepulsionTerms: sfmnn.learn.social fits it through this very
     step) and body contact, with the neighbours (CellRuns or sfmnn.world.social's other forms) and
     each one's e_d and direction of motion held for the step."""
@@ -172,9 +173,7 @@ def record_step(nav: Navigator, plan, p, v, neighbours, v_d, tau, mass, radius, 
 
     def inner(state, _):
         x, u = state
-        a = (attraction_force(u, e_d, v_d, tau, mass) + wall_force(x, u, nav.walls, cfg.wall, radius)) / mass[:, None]
-        a = a + social_acceleration_m_s2(x, u, e, neighbours, mass, radius, anisotropic, cfg.body)
-        return semi_implicit_step(x, u, a, h), None
+        return crowd_step(x, u, e_d, e, neighbours, v_d, tau, mass, radius, nav.walls, cfg.wall, anisotropic, cfg.body, h), None
 
     (p_next, v_next), _ = jax.lax.scan(inner, (p, v), None, length=cfg.inner_steps)
     return p_next, v_next

@@ -27,8 +27,8 @@ import numpy as np
 
 from sfmnn.data.crowd import CrowdConfig
 from sfmnn.errors import InputError
-from sfmnn.world.physics import attraction_force, semi_implicit_step, wall_force
-from sfmnn.world.social import AnisotropicRepulsion, BodyContact, motion_direction, social_acceleration_m_s2
+from sfmnn.world.crowd_step import crowd_step
+from sfmnn.world.social import AnisotropicRepulsion, BodyContact, motion_direction
 
 
 @dataclass(frozen=True)
@@ -95,9 +95,7 @@ def _integrate(cfg: PeriodicCorridor, p, v, e_d, v_d, tau, mass, radius, walls, 
     def inner(state, _):
         x, u = state
         e = jnp.stack(motion_direction(u[:, 0], u[:, 1]), -1)
-        a = (attraction_force(u, e_d, v_d, tau, mass) + wall_force(x, u, walls, wall, radius)) / mass[:, None]
-        a = a + social_acceleration_m_s2(x, u, e, others, mass, radius, cfg.anisotropic, cfg.body, period_x_m=cfg.length)
-        x, u = semi_implicit_step(x, u, a, h)
+        x, u = crowd_step(x, u, e_d, e, others, v_d, tau, mass, radius, walls, wall, cfg.anisotropic, cfg.body, h, period_x_m=cfg.length)
         wrapped = jnp.mod(x[:, 0], cfg.length)
         wrapped = jnp.where(wrapped >= cfg.length, wrapped - cfg.length, wrapped)  # float32: mod(-1e-7, L) is L
         return (x.at[:, 0].set(wrapped), u), None

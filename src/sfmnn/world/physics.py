@@ -41,11 +41,12 @@ def attraction_force(v, e_d, v_d, tau, m):
     return (m / tau)[..., None] * (v_d[..., None] * e_d - v)
 
 
-def wall_force(p, v, walls, wall: WallParams, radius_m=None):
+def wall_force(p, v, walls, wall: WallParams, radius_m=None, with_friction: bool = False):
     """Sum over wall segments of f_w, N.
 
     p, v: (..., 2) m and m/s; walls: (W, 2, 2) m; radius_m (...) m each body's radius (None: wall.r).
-    Returns (..., 2) N (zeros when W = 0).
+    Returns (..., 2) N (zeros when W = 0); with_friction: (that, the friction's matrix (kxx, kxy, kyy)
+    (...) kg/s each, sum_w k2 g(r - d_w) t_w t_w^T, the part of f_w that is -K v: `friction_step`'s).
     """
     d, nx, ny = wall_components(p, walls)
     r = wall.r if radius_m is None else radius_m[..., None]
@@ -54,7 +55,10 @@ def wall_force(p, v, walls, wall: WallParams, radius_m=None):
     if wall.k2:  # t = (-n_y, n_x); the wall stands, so the relative tangential velocity is -(v . t)
         slide = friction * (-v[..., 0:1] * ny + v[..., 1:2] * nx)
         fx, fy = fx + slide * ny, fy - slide * nx
-    return jnp.stack([jnp.sum(fx, -1), jnp.sum(fy, -1)], axis=-1)
+    force = jnp.stack([jnp.sum(fx, -1), jnp.sum(fy, -1)], axis=-1)
+    if not with_friction:
+        return force
+    return force, tuple(jnp.sum(friction * c, -1) for c in (ny * ny, -nx * ny, nx * nx))  # t t^T, t = (-n_y, n_x)
 
 
 def contact_law(overlap, A: float, B: float, k1: float, k2: float):
@@ -76,3 +80,21 @@ def semi_implicit_step(p, v, a, dt):
     then p' = p + v' dt. p m, v m/s, a m/s^2 (any matching shapes), dt s. Returns (p', v')."""
     v = v + a * dt
     return p + v * dt, v
+
+
+def friction_step(p, v, a, friction, dt):
+    """`semi_implicit_step` with the sliding friction taken implicitly: friction = (kxx, kxy, kyy) (N,)
+    1/s each, the symmetric matrix K (per unit mass) for which the friction's acceleration holds -K v
+    (a walker's own velocity; a: every acceleration at v, friction included, (N, 2) m/s^2). Then
+    v' = v + dt (a - K v + K v') = v + dt (I + dt K)^-1 a, then p' = p + v' dt.
+
+    Why: Helbing, Farkas and Vicsek's friction k2 g(overlap) damps at k2 overlap / m, about 170/s for
+    5 cm of overlap (k2 = 2.4e5 kg/(m s), 70 kg), so explicit Euler at 0.01 s overshoots (h rate > 2
+    for a pair) and dense counterflow blows up; the implicit step damps at any dt, and a neighbour's
+    velocity stays explicit (a Jacobi split: (I + dt K)^-1 (I + dt C) has row sums <= 1, so no pair
+    gains speed). K = 0 gives semi_implicit_step exactly."""
+    kxx, kxy, kyy = (dt * k for k in friction)
+    det = (1 + kxx) * (1 + kyy) - kxy * kxy  # > 0: K is positive semi-definite
+    ax, ay = a[..., 0], a[..., 1]
+    solved = jnp.stack([((1 + kyy) * ax - kxy * ay) / det, ((1 + kxx) * ay - kxy * ax) / det], -1)
+    return semi_implicit_step(p, v, solved, dt)

@@ -145,13 +145,15 @@ def anisotropic_repulsion_m_s2(r, s, e_a, law: AnisotropicRepulsion | RepulsionT
     return jnp.stack(_anisotropic(r[..., 0], r[..., 1], s[..., 0], s[..., 1], e_a[..., 0], e_a[..., 1], terms), -1)
 
 
-def _body(rx, ry, dvx, dvy, radii_m, law: BodyContact):
-    """`body_contact_n` by components, dv = v_b - v_a: (f_x, f_y)."""
+def _body(rx, ry, dvx, dvy, radii_m, law: BodyContact, with_friction: bool = False):
+    """`body_contact_n` by components, dv = v_b - v_a: (f_x, f_y); with_friction: (f_x, f_y, the
+    friction's k2 g (r_ab - d) t t^T as (kxx, kxy, kyy) kg/s: the part of f that is -K v_a)."""
     d = _norm(rx, ry)
     nx, ny = rx / d, ry / d
     normal, friction = contact_law(radii_m - d, law.A, law.B, law.k1, law.k2)
     slide = friction * (-dvx * ny + dvy * nx)  # k2 g ((v_b - v_a) . t)
-    return normal * nx - slide * ny, normal * ny + slide * nx
+    force = (normal * nx - slide * ny, normal * ny + slide * nx)
+    return force + (friction * ny * ny, -friction * nx * ny, friction * nx * nx) if with_friction else force
 
 
 def body_contact_n(r, v_a, v_b, radii_m, law: BodyContact):
@@ -169,26 +171,29 @@ def all_neighbours(n: int) -> np.ndarray:
 
 
 def social_acceleration_m_s2(p, v, e, neighbours, mass_kg, radius_m, anisotropic: AnisotropicRepulsion | RepulsionTerms | None,
-                             body: BodyContact | None, period_x_m: float | None = None):
+                             body: BodyContact | None, period_x_m: float | None = None, with_friction: bool = False):
     """Every pedestrian's acceleration (N, 2) m/s^2 from its neighbours: the anisotropic repulsion plus
     body contact over its mass. p, v (N, 2) m, m/s; e (N, 2) directions of motion (unit or 0);
     neighbours: CellRuns, (N, M) int indices (N for an empty slot) or social_components' (N, N) bool matrix;
-    mass_kg, radius_m (N,). None switches a law off. period_x_m: `social_components`'."""
-    ax, ay = social_components(p[:, 0], p[:, 1], v[:, 0], v[:, 1], e[:, 0], e[:, 1], neighbours, mass_kg, radius_m,
-                               anisotropic, body, period_x_m)
-    return jnp.stack([ax, ay], -1)
+    mass_kg, radius_m (N,). None switches a law off. period_x_m, with_friction: `social_components`'
+    (with_friction: (the acceleration, the friction's matrix (kxx, kxy, kyy) (N,) 1/s each))."""
+    out = social_components(p[:, 0], p[:, 1], v[:, 0], v[:, 1], e[:, 0], e[:, 1], neighbours, mass_kg, radius_m,
+                            anisotropic, body, period_x_m, with_friction)
+    return (jnp.stack(out[:2], -1), out[2:]) if with_friction else jnp.stack(out, -1)
 
 
 def social_components(px, py, vx, vy, ex, ey, neighbours, mass_kg, radius_m,
                       anisotropic: AnisotropicRepulsion | RepulsionTerms | None, body: BodyContact | None,
-                      period_x_m: float | None = None):
+                      period_x_m: float | None = None, with_friction: bool = False):
     """`social_acceleration_m_s2` by components: (a_x, a_y) (N,) m/s^2 from positions, velocities and
     directions given as (N,) vectors per axis (the form the compiled rollouts carry). neighbours:
     CellRuns (a crowd's, O(N): its candidates closer than its cut-off at p), (N, M) int indices (N:
     an empty slot), or an (N, N) bool matrix, True where column b pushes row a (every pair at once: no
     gathers, faster up to a few hundred pedestrians); the last two are taken as given, with no
     cut-off. period_x_m: the plane repeats every period_x_m m along x (a periodic corridor): each
-    pair interacts through its nearest image."""
+    pair interacts through its nearest image. with_friction: (a_x, a_y, kxx, kxy, kyy), the last three
+    (N,) 1/s the body contact's friction matrix per unit mass, sum_b k2 g(r_ab - d) t t^T / m_a (the part
+    of a that is -K v_a; zeros without body contact), for sfmnn.world.physics.friction_step."""
     n = px.shape[0]
     terms = _terms(anisotropic)
     step = jnp.sqrt(vx * vx + vy * vy) * terms.dt_s if terms is not None else jnp.zeros_like(px)  # each one's step ahead, m
@@ -206,14 +211,15 @@ def social_components(px, py, vx, vy, ex, ey, neighbours, mass_kg, radius_m,
         if isinstance(neighbours, CellRuns):  # candidates: those closer than the cut-off now
             mask = mask & (rx * rx + ry * ry < neighbours.cutoff_m * neighbours.cutoff_m)
         fx = fy = jnp.zeros(mask.shape, px.dtype)
+        k = (fx,) * 3 if with_friction else ()
         if terms is not None:
             ax, ay = _anisotropic(rx, ry, osx, osy, dx[:, None], dy[:, None], terms)
             fx, fy = fx + ax, fy + ay
         if body is not None:
             (ovx, ovy, oradius), (mass, radius) = moving, own
-            bx, by = _body(rx, ry, ovx - u[:, None], ovy - w[:, None], radius[:, None] + oradius, body)
-            fx, fy = fx + bx / mass[:, None], fy + by / mass[:, None]
-        return jnp.sum(jnp.where(mask, fx, 0.0), axis=1), jnp.sum(jnp.where(mask, fy, 0.0), axis=1)
+            bx, by, *k = _body(rx, ry, ovx - u[:, None], ovy - w[:, None], radius[:, None] + oradius, body, with_friction)
+            fx, fy, k = fx + bx / mass[:, None], fy + by / mass[:, None], [c / mass[:, None] for c in k]
+        return tuple(jnp.sum(jnp.where(mask, f, 0.0), axis=1) for f in (fx, fy, *k))
 
     if n <= ROW_BLOCK:
         return block(0, n)
@@ -222,10 +228,9 @@ def social_components(px, py, vx, vy, ex, ey, neighbours, mass_kg, radius_m,
         # the last block ends at n: rows it shares with the one before get the same sums again (at worst
         # ROW_BLOCK - 1 rows twice, for crowds just past a block)
         lo = jnp.minimum(k * ROW_BLOCK, n - ROW_BLOCK)
-        ax, ay = block(lo, ROW_BLOCK)
-        return jax.lax.dynamic_update_slice_in_dim(sums[0], ax, lo, 0), jax.lax.dynamic_update_slice_in_dim(sums[1], ay, lo, 0)
+        return tuple(jax.lax.dynamic_update_slice_in_dim(s, b, lo, 0) for s, b in zip(sums, block(lo, ROW_BLOCK)))
 
-    return jax.lax.fori_loop(0, -(-n // ROW_BLOCK), next_block, (jnp.zeros_like(px), jnp.zeros_like(px)))
+    return jax.lax.fori_loop(0, -(-n // ROW_BLOCK), next_block, (jnp.zeros_like(px),) * (5 if with_friction else 2))
 
 
 def _slot_reader(neighbours, theirs, period_x_m):

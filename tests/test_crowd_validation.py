@@ -1,0 +1,70 @@
+"""The crowd simulator against measured crowds (issue 30, sfmnn.experiments.crowd_validation): body
+contact stable in dense counterflow (the implicit friction step), the fundamental diagram in a
+periodic corridor against Weidmann (1993), measured with PedPy."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from sfmnn.world.physics import WallParams, friction_step, semi_implicit_step, wall_force
+from sfmnn.world.social import BodyContact, social_components
+
+pedpy = pytest.importorskip("pedpy")
+
+
+def test_the_friction_matrix_is_minus_the_friction_s_derivative_in_the_walker_s_own_velocity():
+    """K of body contact and walls is -d a / d v_a: what friction_step takes implicitly is exactly the
+    friction of the law (one formula: the law's own derivative, by jax)."""
+    p = jnp.array([[0.0, 0.0], [0.45, 0.2], [-0.3, 0.35], [3.0, 3.0]])
+    v = jnp.array([[1.0, 0.2], [-0.7, 0.4], [0.3, -1.1], [0.5, 0.5]])
+    mass, radius = jnp.array([70.0, 60.0, 90.0, 80.0]), jnp.array([0.3, 0.28, 0.33, 0.3])
+    others = ~jnp.eye(4, dtype=bool)
+    body = BodyContact()
+
+    def accel(u, i):
+        ax, ay = social_components(p[:, 0], p[:, 1], u[:, 0], u[:, 1], jnp.zeros(4), jnp.zeros(4), others, mass, radius, None, body)
+        return jnp.array([ax[i], ay[i]])
+
+    _, _, kxx, kxy, kyy = social_components(p[:, 0], p[:, 1], v[:, 0], v[:, 1], jnp.zeros(4), jnp.zeros(4), others, mass, radius,
+                                            None, body, with_friction=True)
+    assert float(kxx[0]) > 100  # walker 0 touches two others: friction of order k2 overlap / m
+    for i in range(4):
+        own = jax.jacfwd(lambda vi, i=i: accel(v.at[i].set(vi), i))(v[i])
+        np.testing.assert_allclose(-np.asarray(own), [[kxx[i], kxy[i]], [kxy[i], kyy[i]]], rtol=1e-4, atol=1e-3)
+    walls = jnp.array([[[-1.0, -0.2], [1.0, -0.2]], [[0.2, -1.0], [0.2, 1.0]]])
+    law = WallParams(A=2000.0, B=0.08, k1=1.2e5, k2=2.4e5)
+    _, (wxx, wxy, wyy) = wall_force(p[:1], v[:1], walls, law, radius[:1], with_friction=True)
+    own = jax.jacfwd(lambda u: wall_force(p[:1], u[None], walls, law, radius[:1])[0])(v[0])
+    np.testing.assert_allclose(-np.asarray(own), [[wxx[0], wxy[0]], [wxy[0], wyy[0]]], rtol=1e-4, atol=1e-2)
+
+
+def test_the_friction_step_is_the_semi_implicit_step_without_friction_and_damps_a_sliding_pair_at_any_step():
+    p, v, a = jnp.array([[0.0, 0.0], [1.0, 2.0]]), jnp.array([[1.0, -1.0], [0.5, 0.0]]), jnp.array([[3.0, 4.0], [-1.0, 0.5]])
+    zero = (jnp.zeros(2),) * 3
+    for got, want in zip(friction_step(p, v, a, zero, 0.01), semi_implicit_step(p, v, a, 0.01)):
+        assert np.array_equal(np.asarray(got), np.asarray(want))  # bit for bit
+    # two equal bodies sliding past each other (relative tangential speed w, friction rate g each): the
+    # implicit step gives w' = w (1 - g h) / (1 + g h), never growing; explicit Euler gives w (1 - 2 g h)
+    g, h = 400.0, 0.01  # 1/s: k2 x 10 cm / 60 kg; explicit: |1 - 2 g h| = 7, it explodes
+    u = jnp.array([[0.0, 1.0], [0.0, -1.0]])  # contact normal along x: t = y
+    k = (jnp.zeros(2), jnp.zeros(2), jnp.full(2, g))
+    friction = jnp.stack([jnp.zeros(2), -g * (u[:, 1] - u[::-1, 1])], -1)  # a = k2 g ((v_b - v_a) . t) t / m
+    _, u1 = friction_step(jnp.zeros((2, 2)), u, friction, k, h)
+    np.testing.assert_allclose(np.asarray(u1[:, 1]), np.asarray(u[:, 1]) * (1 - g * h) / (1 + g * h), rtol=1e-6)
+
+
+def test_dense_counterflow_with_body_contact_is_stable_at_0_01_s():
+    """4 walkers/m^2, half each way, body contact with Helbing, Farkas and Vicsek's friction, 0.01 s
+    steps: before the implicit friction walkers reached 62,000 m/s and left the corridor (10 m x 4 m,
+    seed 0, 10 s); now nobody is faster than 3 m/s (bodies parting at the packed start included),
+    nothing is NaN, nobody crosses a wall."""
+    from sfmnn.experiments.crowd_validation import fundamental_corridor
+
+    cfg, ps, _ = fundamental_corridor(4.0, True, length=10.0, width=4.0, seconds=10.0)
+    assert cfg.peds == 160 and cfg.inner_steps == 10 and cfg.body is not None
+    assert np.isfinite(ps).all()
+    step = np.diff(ps, axis=0)
+    step[..., 0] -= cfg.length * np.round(step[..., 0] / cfg.length)  # across the periodic ends
+    assert np.hypot(step[..., 0], step[..., 1]).max() / cfg.dt < 3.0
+    assert (ps[..., 1] > 0).all() and (ps[..., 1] < cfg.width).all()
