@@ -27,10 +27,10 @@ import numpy as np
 
 from sfmnn import files
 from sfmnn.errors import DataFileError, InputError
+from sfmnn.world.crowd_step import crowd_step
 from sfmnn.world.crowds import CrowdLayout, make_layout
 from sfmnn.world.navigation import Navigator, desired_direction, plan_goal
 from sfmnn.world.neighbours import TOO_WIDE, cell_runs
-from sfmnn.world.crowd_step import crowd_step
 from sfmnn.world.physics import WallParams
 from sfmnn.world.social import AnisotropicRepulsion, BodyContact
 
