@@ -6,11 +6,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from budget import PROFILE
 
 from sfmnn.world.physics import WallParams, friction_step, semi_implicit_step, wall_force
 from sfmnn.world.social import BodyContact, social_components
 
 pedpy = pytest.importorskip("pedpy")
+deep = pytest.mark.skipif(PROFILE != "deep", reason="extended validation: HYPOTHESIS_PROFILE=deep (tests/budget.py)")
 
 
 def test_the_friction_matrix_is_minus_the_friction_s_derivative_in_the_walker_s_own_velocity():
@@ -22,20 +24,20 @@ def test_the_friction_matrix_is_minus_the_friction_s_derivative_in_the_walker_s_
     others = ~jnp.eye(4, dtype=bool)
     body = BodyContact()
 
-    def accel(u, i):
-        ax, ay = social_components(p[:, 0], p[:, 1], u[:, 0], u[:, 1], jnp.zeros(4), jnp.zeros(4), others, mass, radius, None, body)
-        return jnp.array([ax[i], ay[i]])
+    def accel(u):
+        return jnp.stack(social_components(p[:, 0], p[:, 1], u[:, 0], u[:, 1], jnp.zeros(4), jnp.zeros(4), others, mass, radius, None,
+                                           body), -1)
 
     _, _, kxx, kxy, kyy = social_components(p[:, 0], p[:, 1], v[:, 0], v[:, 1], jnp.zeros(4), jnp.zeros(4), others, mass, radius,
                                             None, body, with_friction=True)
     assert float(kxx[0]) > 100  # walker 0 touches two others: friction of order k2 overlap / m
+    jacobian = np.asarray(jax.jit(jax.jacfwd(accel))(v))  # (4, 2, 4, 2): d a_i / d v_j
     for i in range(4):
-        own = jax.jacfwd(lambda vi, i=i: accel(v.at[i].set(vi), i))(v[i])
-        np.testing.assert_allclose(-np.asarray(own), [[kxx[i], kxy[i]], [kxy[i], kyy[i]]], rtol=1e-4, atol=1e-3)
+        np.testing.assert_allclose(-jacobian[i, :, i, :], [[kxx[i], kxy[i]], [kxy[i], kyy[i]]], rtol=1e-4, atol=1e-3)
     walls = jnp.array([[[-1.0, -0.2], [1.0, -0.2]], [[0.2, -1.0], [0.2, 1.0]]])
     law = WallParams(A=2000.0, B=0.08, k1=1.2e5, k2=2.4e5)
     _, (wxx, wxy, wyy) = wall_force(p[:1], v[:1], walls, law, radius[:1], with_friction=True)
-    own = jax.jacfwd(lambda u: wall_force(p[:1], u[None], walls, law, radius[:1])[0])(v[0])
+    own = jax.jit(jax.jacfwd(lambda u: wall_force(p[:1], u[None], walls, law, radius[:1])[0]))(v[0])
     np.testing.assert_allclose(-np.asarray(own), [[wxx[0], wxy[0]], [wxy[0], wyy[0]]], rtol=1e-4, atol=1e-2)
 
 
@@ -68,3 +70,80 @@ def test_dense_counterflow_with_body_contact_is_stable_at_0_01_s():
     step[..., 0] -= cfg.length * np.round(step[..., 0] / cfg.length)  # across the periodic ends
     assert np.hypot(step[..., 0], step[..., 1]).max() / cfg.dt < 3.0
     assert (ps[..., 1] > 0).all() and (ps[..., 1] < cfg.width).all()
+
+
+# The fundamental diagram (Weidmann 1993) in a periodic corridor 10 m x 4 m, measured with PedPy in
+# its middle 4 m. Band: +-0.25 m/s around Weidmann's curve (our choice: about the spread of the
+# measurements his fit summarises). The full sweep (0.5-4 /m^2, uni- and bidirectional, 20 m x 4 m):
+# bench/validation.py, docs/simulator.md.
+BAND = 0.25  # m/s
+
+
+def test_weidmann_s_curve():
+    from sfmnn.experiments.crowd_validation import weidmann_speed
+
+    np.testing.assert_allclose(weidmann_speed([0.5, 1.0, 2.0, 4.0]), [1.2984, 1.0581, 0.6062, 0.1563], atol=1e-4)
+    assert weidmann_speed(5.4) == 0.0 and weidmann_speed(6.0) == 0.0
+
+
+def test_free_flow_in_the_periodic_corridor_walks_at_weidmann_s_speed():
+    """0.5 walkers/m^2, all bound east: the measured density is the one set, the speed Weidmann's."""
+    from sfmnn.experiments.crowd_validation import fundamental_point
+
+    point = fundamental_point(0.5, False, length=10.0, width=4.0, seconds=20.0, settle=10.0)
+    assert point["finite"] and point["inside"]
+    assert abs(point["density"] - 0.5) < 0.1  # the measurement area sees the corridor's density
+    assert abs(point["speed"] - point["weidmann"]) < BAND
+
+
+@deep
+@pytest.mark.xfail(strict=True, reason="at 2 /m^2 unidirectional the anisotropic repulsion of walkers behind (weight c = 0.5 "
+                   "outside the field of view) pushes the ones ahead above their desired speed: 1.9 m/s measured, Weidmann 0.6 "
+                   "(docs/simulator.md, validation)")
+def test_the_speed_at_2_per_m2_is_weidmann_s():
+    from sfmnn.experiments.crowd_validation import fundamental_point
+
+    point = fundamental_point(2.0, False, length=10.0, width=4.0, seconds=20.0, settle=10.0)
+    assert abs(point["speed"] - point["weidmann"]) < BAND
+
+
+# Bottleneck flow: about 1.9 walkers/(m s) for doors 0.8-2.5 m wide (Seyfried et al. 2009; Kretz et
+# al. 2006). Band 1.4-2.4 /(m s) (our choice, about the spread between the experiments).
+
+
+def test_bodies_sized_for_weidmann_s_jam_density_pass_a_bottleneck_at_the_measured_specific_flow():
+    """Body radii 0.20-0.25 m (disks packed at Weidmann's jam density of 5.4 /m^2 have r = 0.23 m):
+    a 1.2 m door lets 1.4-2.4 walkers/(m s) through (1.78 measured, seed 0)."""
+    from sfmnn.experiments.crowd_validation import bottleneck_flow
+
+    result = bottleneck_flow(1.2, radius=(0.2, 0.25))
+    assert 1.4 <= result["specific_flow"] <= 2.4
+
+
+@deep
+@pytest.mark.xfail(strict=True, reason="the default bodies (radii 0.25-0.35 m, Helbing, Farkas and Vicsek 2000) clog a 0.8 m "
+                   "door: 19 of 80 through in 25 s (docs/simulator.md, validation)")
+def test_the_default_bodies_pass_a_0_8_m_door_at_the_measured_specific_flow():
+    from sfmnn.experiments.crowd_validation import bottleneck_flow
+
+    result = bottleneck_flow(0.8)
+    assert 1.4 <= result["specific_flow"] <= 2.4
+
+
+# RiMEA's verification tests (RiMEA e.V., Richtlinie für Mikroskopische Entfluchtungsanalysen, the
+# guideline's test cases; test 1: one walker at 1.33 m/s covers 40 m of a 2 m wide corridor in 26-34 s;
+# test 6: 20 walkers turn a corner without passing through walls).
+
+
+def test_rimea_1_straight_corridor():
+    from sfmnn.experiments.crowd_validation import rimea_1
+
+    assert 26.0 <= rimea_1()["time"] <= 34.0
+
+
+@pytest.mark.parametrize("turn", ["left", pytest.param("right", marks=deep)])
+def test_rimea_6_around_a_corner(turn):
+    from sfmnn.experiments.crowd_validation import rimea_6
+
+    result = rimea_6(turn)
+    assert result["arrived"] == 20 and result["inside"]

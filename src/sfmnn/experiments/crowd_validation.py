@@ -108,5 +108,96 @@ def fundamental_point(density: float, bidirectional: bool, length: float = 20.0,
             "max_step_speed": float(np.max(np.where(speeds < length / 2, speeds, 0.0)) / cfg.dt)}
 
 
-__all__ = ["area_density_speed", "fundamental_corridor", "fundamental_point", "packed_walkers", "trajectory_data",
+
+def _walkers(start, goal, v_d, seed: int = 0) -> dict[str, np.ndarray]:
+    """Walkers at given starts (N, 2) m bound for goals (N, 2) m at desired speeds v_d (N,) m/s, the
+    rest (tau, mass, radius) drawn from CrowdConfig's ranges with Generator(seed)."""
+    from sfmnn.data.crowd import CrowdConfig
+
+    cfg, n = CrowdConfig(), len(start)
+    rng = np.random.default_rng(seed)
+    draw = {name: rng.uniform(*getattr(cfg, name), n) for name in ("tau", "mass", "radius")}
+    return {"flow": np.zeros(n, np.int32), "start": np.asarray(start, float), "goal": np.asarray(goal, float),
+            "v_d": np.broadcast_to(np.asarray(v_d, float), (n,)).copy()} | draw
+
+
+def rimea_1(seconds: float = 40.0) -> dict:
+    """RiMEA test 1 (straight corridor): one walker at 1.33 m/s in a corridor 2 m wide and 40 m long
+    must cover the 40 m in 26 to 34 s. Returns {"time": s to cross x = 40 m (NaN if never), "walls":
+    the corridor}."""
+    from sfmnn.data.crowd import CrowdConfig, simulate_walkers
+    from sfmnn.world.crowds import CrowdLayout, Flow
+    from sfmnn.world.scenes import Area, polyline_segments
+
+    walls = polyline_segments(((0.0, 0.0), (45.0, 0.0)), ((0.0, 2.0), (45.0, 2.0)), ((0.0, 0.0), (0.0, 2.0)))
+    layout = CrowdLayout("rimea-1", walls, (Flow(Area("start", (0.0, 0.0), (1.0, 2.0)), Area("end", (44.0, 0.0), (45.0, 2.0))),))
+    walker = _walkers([[0.5, 1.0]], [[44.5, 1.0]], 1.33)
+    crowd = simulate_walkers(layout, walker, CrowdConfig(peds=1, seconds=seconds))
+    x = crowd.positions[:, 0, 0]
+    past = np.flatnonzero(np.nan_to_num(x, nan=np.inf) >= 40.5)  # 40 m from its start
+    return {"time": float(past[0] * crowd.dt) if len(past) else float("nan"), "walls": walls}
+
+
+def rimea_6(turn: str = "left", seconds: float = 40.0, seed: int = 0) -> dict:
+    """RiMEA test 6 (movement around a corner): 20 walkers spread over the first 6 m of a corridor 2 m
+    wide turn a 90-degree corner (left or right) into a 12 m arm and must do so without passing
+    through walls. Returns {"positions": (T, 20, 2) m, "arrived": how many reached the arm's end,
+    "inside": nobody's centre outside the corridor's L at any time}. (The arm measured from the
+    corridor's outer wall: 12 m up turning left, 12 m down from its inner wall turning right.)"""
+    from sfmnn.data.crowd import CrowdConfig, simulate_walkers
+    from sfmnn.world.crowds import CrowdLayout, Flow
+    from sfmnn.world.scenes import Area, polyline_segments
+
+    s = 1.0 if turn == "left" else -1.0  # the arm goes up (left turn, walking east) or down
+    far = 14.0 if s > 0 else -12.0  # the arm's walls run 2 m past its 12 m (an open end: walkers overshoot their goals)
+    outer, inner = ((0.0, 0.0), (14.0, 0.0), (14.0, far)), ((0.0, 2.0), (12.0, 2.0), (12.0, far))
+    if s < 0:
+        outer, inner = ((0.0, 2.0), (14.0, 2.0), (14.0, far)), ((0.0, 0.0), (12.0, 0.0), (12.0, far))
+    walls = polyline_segments(outer, inner, ((0.0, 0.0), (0.0, 2.0)))
+    end_y = (11.0, 12.0) if s > 0 else (-10.0, -9.0)
+    goal_area = Area("arm end", (12.0, end_y[0]), (14.0, end_y[1]))
+    layout = CrowdLayout(f"rimea-6-{turn}", walls, (Flow(Area("start", (0.0, 0.0), (6.0, 2.0)), goal_area),))
+    rng = np.random.default_rng(seed)
+    # three staggered rows across the 2 m (0.71 m between neighbouring sites: bodies of up to 0.35 m apart)
+    sites = np.array([(x + 0.375 * (row % 2), 0.4 + 0.6 * row) for row in range(3) for x in np.arange(0.4, 5.6, 0.75)])
+    start = sites[rng.choice(len(sites), 20, replace=False)]
+    goal = np.stack([rng.uniform(12.5, 13.5, 20), rng.uniform(*end_y, 20)], -1)
+    crowd = simulate_walkers(layout, _walkers(start, goal, rng.uniform(1.0, 1.6, 20), seed), CrowdConfig(peds=20, seconds=seconds))
+    p = crowd.positions
+    x, y = p[..., 0], p[..., 1]
+    in_corridor = (x >= 0) & (x <= 14.0) & (y >= 0) & (y <= 2.0)
+    in_arm = (x >= 12.0) & (x <= 14.0) & ((y >= 0) & (y <= far) if s > 0 else (y <= 2.0) & (y >= far))
+    here = np.isfinite(x)
+    return {"positions": p, "arrived": crowd.arrived, "inside": bool(np.all(~here | in_corridor | in_arm)), "walls": walls}
+
+
+SEYFRIED_SPECIFIC_FLOW = 1.9  # walkers/(m s) through bottlenecks 0.8-2.5 m wide (Seyfried et al. 2009; Kretz et al. 2006)
+
+
+def bottleneck_flow(door: float, peds: int = 80, seconds: float = 25.0, seed: int = 0, **config) -> dict:
+    """The specific flow through the bottleneck layout's door (sfmnn.world.crowds.bottleneck, an 8 m
+    room): walkers drawn as sfmnn simulate crowd draws them (CrowdConfig(**config) otherwise), N(t)
+    across a line in the door's plane by PedPy's compute_n_t, the flow the slope of N(t) between the
+    10th and the 80th percent of those who passed (the steady phase, as the experiments measure it),
+    per metre of door. Returns {"door", "passed", "flow" 1/s, "specific_flow" 1/(m s) (NaN if fewer
+    than 20 passed: clogged)}."""
+    import pedpy
+
+    from sfmnn.data.crowd import CrowdConfig, simulate_crowd
+    from sfmnn.world.crowds import bottleneck
+
+    crowd = simulate_crowd(bottleneck(door=door), CrowdConfig(peds=peds, seconds=seconds, seed=seed, **config))
+    traj = trajectory_data(crowd.positions, crowd.dt)
+    line = pedpy.MeasurementLine([(0.0, -door / 2), (0.0, door / 2)])
+    nt, _ = pedpy.compute_n_t(traj_data=traj, measurement_line=line)
+    count, time = nt[pedpy.CUMULATED_COL].to_numpy(), nt[pedpy.TIME_COL].to_numpy()
+    passed = int(count.max()) if len(count) else 0
+    flow = float("nan")
+    if passed >= 20:
+        lo, hi = (np.searchsorted(count, q * passed) for q in (0.1, 0.8))
+        flow = float((count[hi] - count[lo]) / (time[hi] - time[lo]))
+    return {"door": door, "passed": passed, "flow": flow, "specific_flow": flow / door}
+
+
+__all__ = ["SEYFRIED_SPECIFIC_FLOW", "area_density_speed", "bottleneck_flow", "fundamental_corridor", "fundamental_point", "packed_walkers", "rimea_1", "rimea_6", "trajectory_data",
            "weidmann_speed"]

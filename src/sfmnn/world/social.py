@@ -211,7 +211,7 @@ def social_components(px, py, vx, vy, ex, ey, neighbours, mass_kg, radius_m,
         if isinstance(neighbours, CellRuns):  # candidates: those closer than the cut-off now
             mask = mask & (rx * rx + ry * ry < neighbours.cutoff_m * neighbours.cutoff_m)
         fx = fy = jnp.zeros(mask.shape, px.dtype)
-        k = (fx,) * 3 if with_friction else ()
+        k = ()  # the friction matrix's entries per pair (body contact only)
         if terms is not None:
             ax, ay = _anisotropic(rx, ry, osx, osy, dx[:, None], dy[:, None], terms)
             fx, fy = fx + ax, fy + ay
@@ -219,7 +219,8 @@ def social_components(px, py, vx, vy, ex, ey, neighbours, mass_kg, radius_m,
             (ovx, ovy, oradius), (mass, radius) = moving, own
             bx, by, *k = _body(rx, ry, ovx - u[:, None], ovy - w[:, None], radius[:, None] + oradius, body, with_friction)
             fx, fy, k = fx + bx / mass[:, None], fy + by / mass[:, None], [c / mass[:, None] for c in k]
-        return tuple(jnp.sum(jnp.where(mask, f, 0.0), axis=1) for f in (fx, fy, *k))
+        sums = tuple(jnp.sum(jnp.where(mask, f, 0.0), axis=1) for f in (fx, fy, *k))
+        return sums + (jnp.zeros(size, px.dtype),) * 3 if with_friction and not k else sums
 
     if n <= ROW_BLOCK:
         return block(0, n)
