@@ -199,5 +199,5 @@ def bottleneck_flow(door: float, peds: int = 80, seconds: float = 25.0, seed: in
     return {"door": door, "passed": passed, "flow": flow, "specific_flow": flow / door}
 
 
-__all__ = ["SEYFRIED_SPECIFIC_FLOW", "area_density_speed", "bottleneck_flow", "fundamental_corridor", "fundamental_point", "packed_walkers", "rimea_1", "rimea_6", "trajectory_data",
-           "weidmann_speed"]
+__all__ = ["SEYFRIED_SPECIFIC_FLOW", "area_density_speed", "bottleneck_flow", "fundamental_corridor", "fundamental_point",
+           "packed_walkers", "rimea_1", "rimea_6", "trajectory_data", "weidmann_speed"]
