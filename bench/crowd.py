@@ -192,8 +192,10 @@ def main():
                     help="run each case in this many processes and report the median one (a shared host makes whole processes faster or slower)")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--libraries", help="comma-separated names of RUNNERS to run (default: all)")
+    ap.add_argument("--steps", type=int, default=200, help="0.1 s steps simulated (default 200: 20 s)")
     ap.add_argument("--one", nargs=2, metavar=("LIBRARY", "N"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    globals()["STEPS"] = args.steps  # the runners read it
     if args.one:
         return one(args.one[0], int(args.one[1]), args.repeats)
     cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
@@ -205,7 +207,7 @@ def main():
                 continue
             runs = []
             for _ in range(args.processes):
-                done = subprocess.run([sys.executable, __file__, "--one", library, str(n), "--repeats", str(args.repeats)],
+                done = subprocess.run([sys.executable, __file__, "--one", library, str(n), "--repeats", str(args.repeats), "--steps", str(STEPS)],
                                       capture_output=True, text=True)
                 if done.returncode != 0:  # one library failing does not lose the others' rows
                     last = (done.stderr.strip().splitlines() or ["no message"])[-1]
@@ -221,7 +223,7 @@ def main():
                            peak_mb=max(r["peak_mb"] for r in runs))
             rows.append(row)
     print(f"\nmachine: {os.cpu_count()} CPUs, {cpu}; {STEPS} steps of {DT} s, {DENSITY} walkers/m^2\n")
-    print("| walkers | library | seconds (20 s simulated) | ms per step (its step) | ped-steps per second | vs socialforce | peak memory (MB) |")
+    print(f"| walkers | library | seconds ({STEPS * DT:g} s simulated) | ms per step (its step) | ped-steps per second | vs socialforce | peak memory (MB) |")
     print("|---|---|---|---|---|---|---|")
     peer = {r["walkers"]: r["seconds"] for r in rows if r["library"].startswith("socialforce") and "seconds" in r}
     for r in rows:
