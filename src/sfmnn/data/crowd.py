@@ -28,12 +28,13 @@ import numpy as np
 from sfmnn import files
 from sfmnn.errors import DataFileError, InputError
 from sfmnn.world.crowd_scene import scene_document, scene_layout
+from sfmnn.world.crowd_step import crowd_step
 from sfmnn.world.crowds import SPACING, CrowdLayout, make_layout
 from sfmnn.world.navigation import Navigator, desired_direction, plan_goal
 from sfmnn.world.neighbours import TOO_WIDE, cell_runs
-from sfmnn.world.physics import WallParams, attraction_force, semi_implicit_step, wall_force
+from sfmnn.world.physics import WallParams
 from sfmnn.world.robot import robot_avoidance_m_s2
-from sfmnn.world.social import AnisotropicRepulsion, BodyContact, social_acceleration_m_s2
+from sfmnn.world.social import AnisotropicRepulsion, BodyContact
 
 KIND = "crowd"
 VERSION = 2  # 2: the layout's geometry in meta["scene"] (custom layouts load); 1: a built-in layout's name and size
@@ -186,7 +187,7 @@ def draw_crowd(layout: CrowdLayout, cfg: CrowdConfig) -> dict[str, np.ndarray]:
 
 def record_step(nav: Navigator, plan, p, v, neighbours, v_d, tau, mass, radius, cfg: CrowdConfig, anisotropic, robot=None):
     """The walkers' state (p, v) (N, 2) m, m/s one recording step (cfg.dt) later: cfg.inner_steps
-    semi-implicit Euler steps of attraction toward e_d (along plan's paths), walls, the anisotropic
+    semi-implicit Euler steps (friction implicit: sfmnn.world.crowd_step) of attraction toward e_d (along plan's paths), walls, the anisotropic
     repulsion (an AnisotropicRepulsion or RepulsionTerms: sfmnn.learn.social fits it through this very
     step) and body contact, with the neighbours (CellRuns or sfmnn.world.social's other forms) and
     each one's e_d and direction of motion held for the step. robot: None, or (position (2,) m,
@@ -199,12 +200,12 @@ def record_step(nav: Navigator, plan, p, v, neighbours, v_d, tau, mass, radius, 
 
     def inner(state, i):
         x, u = state
-        a = (attraction_force(u, e_d, v_d, tau, mass) + wall_force(x, u, nav.walls, cfg.wall, radius)) / mass[:, None]
-        a = a + social_acceleration_m_s2(x, u, e, neighbours, mass, radius, anisotropic, cfg.body)
+        push = None
         if robot is not None:
             (ox, oy), (wx, wy), law = robot[0] + robot[1] * (i * h), robot[1], robot[2]
-            a = a + jnp.stack(robot_avoidance_m_s2(x[:, 0], x[:, 1], u[:, 0], u[:, 1], ox, oy, wx, wy, law), -1)
-        return semi_implicit_step(x, u, a, h), None
+            push = jnp.stack(robot_avoidance_m_s2(x[:, 0], x[:, 1], u[:, 0], u[:, 1], ox, oy, wx, wy, law), -1)
+        return crowd_step(x, u, e_d, e, neighbours, v_d, tau, mass, radius, nav.walls, cfg.wall, anisotropic, cfg.body, h,
+                          extra_m_s2=push), None
 
     steps = None if robot is None else jnp.arange(cfg.inner_steps)  # the robot's clock; without one, the scan as it always was
     (p_next, v_next), _ = jax.lax.scan(inner, (p, v), steps, length=cfg.inner_steps)
