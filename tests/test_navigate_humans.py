@@ -224,13 +224,18 @@ def test_an_invisible_robot_changes_nothing_and_the_crowds_future_is_what_step_t
 
 
 def test_crowd_walkers_keep_away_from_a_visible_robot_standing_in_their_path():
-    centre = np.array([10.0, 2.0])
+    """The robot stands where a walker passes 4-8 s in when nobody sees it (of the places in the
+    corridor's middle half more than 1 m from every walker's start, the one nearest its centre line):
+    walkers who see it keep their bodies off it."""
+    _, unseen = run(crowd(False), seed=1, steps=100)  # an invisible robot changes nothing, wherever it is
+    starts = unseen[0].positions
+    middle = [p for c in unseen[40:81] for p in c.positions if 5.0 < p[0] < 15.0 and np.linalg.norm(starts - p, axis=-1).min() > 1.0]
+    assert middle, "nobody in the corridor's middle half at 4-8 s, away from the starts"
+    centre = min(middle, key=lambda p: abs(p[1] - 2.0))
     standing = lambda k, ep: (centre, np.zeros(2))  # noqa: E731
     _, seen = run(crowd(True), seed=1, steps=100, robot=standing)
-    _, unseen = run(crowd(False), seed=1, steps=100, robot=standing)
-    near_seen, near_unseen = min_distance(seen, centre), min_distance(unseen, centre)
-    assert near_unseen < 0.2
-    assert near_seen > near_unseen + 0.2 and near_seen >= 0.55  # bodies (0.3 m + at least 0.25 m) never overlap
+    assert min_distance(unseen, centre) == 0.0
+    assert min_distance(seen, centre) >= 0.55  # bodies (0.3 m + at least 0.25 m) never overlap
 
 
 def test_the_crowds_future_with_a_visible_robot_assumes_its_velocity_and_the_same_seed_repeats():
