@@ -9,12 +9,12 @@ import signal
 import sys
 import threading
 
-from sfmnn.cli import data, evaluate, models, predict, simulate, train
+from sfmnn.cli import data, evaluate, models, navigate, predict, simulate, train
 from sfmnn.cli.common import Parser
 from sfmnn.errors import SfmnnError
 from sfmnn.version import __version__
 
-GROUPS = (simulate, train, models, evaluate, predict)
+GROUPS = (simulate, train, models, evaluate, predict, navigate)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -13,8 +13,10 @@ compare predictors with, not a navigation stack: small, deterministic, and the s
   max_accel dt; "unicycle": the heading turns toward the desired heading at <= max_turn rad/s, the
   forward speed changes by <= max_accel dt and the robot moves along its heading. Both: |v| <=
   max_speed, p += v dt after v is updated (the house's semi-implicit step).
-- **Cost** (in seconds, per candidate): progress (the mean distance to the goal over the horizon
-  divided by max_speed, plus the final one) + collision risk + personal space + smoothness + walls.
+- **Around walls** the controls head for the next waypoint of the shortest collision-free path
+  (`sfmnn.world.navigation`, the simulator's visibility graph) instead of the goal itself.
+- **Cost** (in seconds, per candidate): progress (the mean distance still to go over the horizon
+  divided by max_speed, plus the final one; by way of the waypoint) + collision risk + personal space + smoothness + walls.
   The collision risk of being at r at time t against a predicted person with mean m, covariance S
   and probability w per hypothesis (a mode, or the one path) is w exp(-q/2), q the squared
   Mahalanobis distance, under S + FLOOR_M^2 I, of r from the disc of radius robot + person radius
@@ -155,18 +157,32 @@ class Plan:
     terms: dict = field(default_factory=dict)
 
 
-def _rollout(controls, state, goal, robot: Robot, steps: int):
+def _to_go(p, goal, nav):
+    """The point to head for from p (..., 2) m and the distance (...) m still to go: straight to goal
+    (2,) without walls; with a navigator (nav = (Navigator, GoalPlan)), its next waypoint and the way
+    through it (|p - w| + |w - goal|, exact round one corner)."""
+    if nav is None:
+        target = jnp.broadcast_to(goal, p.shape)
+        return target, jnp.sqrt(jnp.sum((target - p) ** 2, -1))
+    from sfmnn.world.navigation import next_waypoint
+
+    target = next_waypoint(nav[0], p, nav[1]).astype(p.dtype)
+    return target, jnp.sqrt(jnp.sum((target - p) ** 2, -1)) + jnp.sqrt(jnp.sum((goal - target) ** 2, -1))
+
+
+def _rollout(controls, state, goal, nav, robot: Robot, steps: int):
     """Positions, velocities, headings (C, T, ...) of candidate controls (C, T, 2) from state (p (2,),
-    v (2,), heading ()), the desired velocity toward goal (2,) rotated by each step's offset."""
+    v (2,), heading ()), the desired velocity toward the goal (2,) m (by way of `_to_go`'s waypoint)
+    rotated by each step's offset, slowing down over the last SLOW_DOWN_M still to go."""
     p0, v0, h0 = state
     c = controls.shape[0]
     carry = (jnp.broadcast_to(p0, (c, 2)), jnp.broadcast_to(v0, (c, 2)), jnp.broadcast_to(h0, (c,)))
 
     def step(carry, u):
         p, v, h = carry
-        to_goal = goal - p
-        dist = jnp.sqrt(jnp.sum(to_goal * to_goal, -1))
-        base = jnp.arctan2(to_goal[:, 1], to_goal[:, 0])
+        target, dist = _to_go(p, goal, nav)
+        to_target = target - p
+        base = jnp.arctan2(to_target[:, 1], to_target[:, 0])
         want_h = base + u[:, 0]
         want_s = u[:, 1] * robot.max_speed * jnp.clip(dist / SLOW_DOWN_M, 0.0, 1.0)
         if robot.kind == "holonomic":
@@ -210,10 +226,11 @@ def _risk_terms(r, means, probs, cov, radii, robot_radius: float):
     return risk, space
 
 
-def _plan(controls, state, goal, means, probs, cov, radii, walls, *, robot: Robot, config: PlannerConfig):
-    """Every candidate rolled out and scored; the index of the cheapest, its cost terms, the rollouts."""
-    ps, vs, hs = _rollout(controls, state, goal, robot, config.steps)
-    dist = jnp.sqrt(jnp.sum((ps - goal) ** 2, -1))  # (C, T)
+def _plan(controls, state, goal, nav, means, probs, cov, radii, walls, *, robot: Robot, config: PlannerConfig):
+    """Every candidate rolled out and scored; the index of the cheapest, its cost terms, the rollouts.
+    nav: None, or the walls' (Navigator, GoalPlan)."""
+    ps, vs, hs = _rollout(controls, state, goal, nav, robot, config.steps)
+    dist = _to_go(ps, goal, nav)[1]  # (C, T) m still to go
     progress = (jnp.mean(dist, -1) + dist[:, -1]) / robot.max_speed
     at = ps[:, config.stride - 1::config.stride]  # (C, H, 2) at the forecast's times
     risk, space = _risk_terms(at, means, probs, cov, radii, robot.radius)
@@ -246,6 +263,7 @@ class Planner:
         self.compilations = 0
         self._walls = np.zeros((0, 2, 2))
         self._previous: np.ndarray | None = None
+        self._nav, self._goal_plans = None, {}
 
         def traced(*args):
             self.compilations += 1  # runs once per traced shape: a count of compilations
@@ -265,9 +283,27 @@ class Planner:
         padded[len(walls):, 1] += 1.0  # far segments of length 1 m, not points at one place
         self._walls = padded
         self._previous = None
+        self._nav, self._goal_plans = None, {}
+        if len(walls):
+            from sfmnn.world.navigation import build_navigator
+
+            nav = build_navigator(walls.reshape(-1, 2, 2), clearance=self.robot.radius + WALL_MARGIN_M)
+            self._nav = jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float32) if jnp.issubdtype(jnp.asarray(a).dtype, jnp.floating) else a, nav)
+
+    def _navigation(self, goal):
+        """(Navigator, GoalPlan) of the walls and this goal (cached), or None without walls."""
+        if self._nav is None:
+            return None
+        from sfmnn.world.navigation import plan_goal
+
+        key = tuple(np.asarray(goal, float))
+        if key not in self._goal_plans:
+            self._goal_plans[key] = (self._nav, plan_goal(self._nav, np.asarray(goal, np.float32)))
+        return self._goal_plans[key]
 
     def plan(self, position, velocity, heading: float, goal, forecast: Forecast) -> Plan:
-        """The cheapest candidate from position (2,) m, velocity (2,) m/s, heading rad toward goal (2,) m."""
+        """The cheapest candidate from position (2,) m, velocity (2,) m/s, heading rad toward goal (2,) m
+        (by way of the navigator's waypoints where walls are in the way)."""
         cfg = self.config
         h = cfg.pred_steps
         means, probs, cov, radii = _padded(forecast, h, np.asarray(position, float))
@@ -277,7 +313,7 @@ class Planner:
             previous = np.concatenate([self._previous[1:], self._previous[-1:]])  # shifted by one step
         controls = np.concatenate([self.library, previous[None]])
         state = (np.asarray(position, np.float32), np.asarray(velocity, np.float32), np.float32(heading))
-        best, cost, terms, ps, vs, hs = self._jit(controls.astype(np.float32), state, np.asarray(goal, np.float32),
+        best, cost, terms, ps, vs, hs = self._jit(controls.astype(np.float32), state, np.asarray(goal, np.float32), self._navigation(goal),
                                                   means, probs, cov, radii, self._walls.astype(np.float32))
         best = int(best)
         self._previous = controls[best]
