@@ -229,21 +229,21 @@ class Compilations:
 
 
 def test_nothing_compiles_inside_the_loop_after_warm_up():
-    """The crowd changes size (1 walker, then 9: two people buckets of the stream) inside the loop;
+    """The crowd changes size (1 walker, then 5: two people buckets of the stream) inside the loop;
     the robot-aware mode model, told the plan from the second cycle on."""
     name = "modes-3-robot"
     t = np.arange(0.0, 30.0, 0.1)
-    positions = np.full((len(t), 9, 2), np.nan)
-    for j in range(9):
+    positions = np.full((len(t), 5, 2), np.nan)
+    for j in range(5):
         present = t >= (0.0 if j == 0 else 1.0)
         positions[present, j] = np.stack([np.full(present.sum(), 2.0 + 0.3 * j), 10.0 + 0.5 * t[present]], -1)
-    rec = Recording("grow", t, positions, tuple(range(9)))
+    rec = Recording("grow", t, positions, tuple(range(5)))
     humans = ReplayHumans([{"file": "grow", "t0": 0.0, "start": [0.0, 0.0], "goal": [3.0, 0.0], "time_limit": 6.0}],
                           {"grow": rec})
     planner = Planner()
     predictor = make_predictor(name, planner.config.horizon, planner.config.pred_step)
     planner.reset(None)
-    warm_up(predictor, planner, 9)
+    warm_up(predictor, planner, 5)
     traced = planner.compilations
     counter = Compilations()
     try:
