@@ -261,3 +261,9 @@ def test_a_seeded_run_is_reproducible_bit_for_bit():
         predictor = make_predictor("cv-cov", planner.config.horizon, planner.config.pred_step)
         runs.append(run_episode(crossing_humans(), predictor, planner, 0))
     assert np.array_equal(runs[0].robot, runs[1].robot) and runs[0].score == runs[1].score
+
+
+def test_the_command_offers_every_predictor():
+    from sfmnn.cli.navigate import PREDICTORS
+
+    assert PREDICTORS == NAMES  # the command's list is written out so that parsing needs no jax
