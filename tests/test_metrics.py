@@ -180,3 +180,55 @@ def test_mode_scores_refuses_bad_probabilities(probabilities, match):
     predicted, _, truth, mask = _three_windows()
     with pytest.raises(InputError, match=match):
         metrics.mode_scores(predicted, probabilities, truth, mask)
+
+
+def test_errors_away_from_the_origin_and_the_refusals_name_what_and_where():
+    """A truth that is not at rest at the origin (the error is predicted - truth, not a sum), and the
+    messages: the expected shape of each kind of prediction, the window with nothing to score."""
+    truth = np.array([[[5.0, 1.0], [6.0, 1.0]]])
+    assert metrics.ade(truth + [0.0, 2.0], truth).tolist() == [2.0] and metrics.fde(truth - [3.0, 4.0], truth).tolist() == [5.0]
+    with pytest.raises(InputError, match=r"predicted must have shape \(N, H, 2\), got \(2, 2\)"):
+        metrics.ade(np.zeros((2, 2)), truth)
+    with pytest.raises(InputError, match=r"predicted must have shape \(N, K, H, 2\), got \(1, 2, 2\)"):
+        metrics.best_of_k(np.zeros((1, 2, 2)), truth)
+    two = np.concatenate([truth, truth])
+    with pytest.raises(InputError, match="every window needs a scored step; window 1 has none"):
+        metrics.ade(two, two, np.array([[True, True], [False, False]]))
+
+
+def test_probability_weighted_reads_only_the_scored_steps():
+    """Mode 1 is far off only at the unscored last step: masked, its weighted error is its scored one."""
+    predicted = np.stack([_along_x([1, 1, 1, 1]), _along_x([2, 2, 2, 50])])[None]
+    mask = np.array([[True, True, True, False]])
+    ade_w, fde_w = metrics.probability_weighted(predicted, np.array([[0.5, 0.5]]), TRUTH, mask)
+    assert ade_w.tolist() == [1.5] and fde_w.tolist() == [1.5]
+    with pytest.raises(InputError, match="^probabilities must sum to 1 over the K modes of each window$"):
+        metrics.probability_weighted(predicted, np.array([[0.5, 0.6]]), TRUTH, mask)
+
+
+def test_mode_scores_tolerances_and_bins_at_their_edges():
+    """Sums within 1e-6 of 1 pass and beyond it are refused (no relative slack); a zero probability is
+    allowed; ten bins by default (0.5 and 0.59 share one of ten, not of eleven); an empty last bin
+    still counted; no warning for the empty bins' 0 / 0."""
+    import warnings
+
+    predicted, probabilities, truth, mask = _three_windows()
+    metrics.mode_scores(predicted, probabilities + [[5e-7, 0.0]] * 3, truth, mask)
+    with pytest.raises(InputError, match="^probabilities must be finite, non-negative and sum to 1 over the K modes of each window$"):
+        metrics.mode_scores(predicted, probabilities + [[5e-6, 0.0]] * 3, truth, mask)
+    assert metrics.mode_scores(predicted[:1], np.array([[1.0, 0.0]]), truth[:1], mask[:1])["nll"] == 0.0
+    shared = metrics.mode_scores(predicted[1:], np.array([[0.5, 0.5], [0.59, 0.41]]), truth[1:], mask[1:])
+    # both in the bin [0.5, 0.6): confidence 0.545, accuracy 1/2 (w1's top is its best, w2's is not)
+    assert shared["ece"] == pytest.approx(abs(0.5 - 0.545))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        table = metrics.top1_reliability(predicted[:1], probabilities[:1], truth[:1], mask[:1], bins=4)
+    assert table["count"].tolist() == [0, 0, 1, 0] and table["confidence"][2] == pytest.approx(0.7)
+
+
+def test_nan_at_an_unscored_step_is_ignored_even_where_another_window_scores_that_step():
+    predicted = np.stack([_along_x([1, np.nan]), _along_x([1, 1])])
+    truth = np.zeros((2, 2, 2))
+    mask = np.array([[True, False], [True, True]])
+    assert metrics.ade(predicted, truth, mask).tolist() == [1.0, 1.0]
+    assert metrics.best_of_k(predicted[:, None], truth, mask)[0].tolist() == [1.0, 1.0]
