@@ -22,6 +22,7 @@ their medians is reported.
 """
 
 import argparse
+import functools
 import json
 import os
 import platform
@@ -45,31 +46,17 @@ def walkers(n: int) -> dict:
     return draw_crowd(plaza(float(np.sqrt(n / DENSITY))), CrowdConfig(peds=n, seed=0))
 
 
-def run_sfmnn(n: int, repeats: int) -> list[float]:
+def run_sfmnn(n: int, repeats: int, contact: bool = False) -> list[float]:
+    """sfmnn's crowd over STEPS * DT s. contact: body contact on (Helbing, Farkas and Vicsek 2000, the
+    law JuPedSim's SocialForceModel has), which needs its 0.01 s inner steps: ten force evaluations per
+    0.1 s record; off: one force evaluation per 0.1 s step."""
     from sfmnn.data.crowd import CrowdConfig, simulate_walkers
     from sfmnn.world.crowds import plaza
 
     w = walkers(n)
     layout = plaza(float(np.sqrt(n / DENSITY)))
-    cfg = CrowdConfig(peds=n, seconds=STEPS * DT, dt=DT, inner_steps=1, body=None, goal_radius=1e-6)
-    simulate_walkers(layout, w, cfg)  # warm-up: compilation
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        simulate_walkers(layout, w, cfg)
-        times.append(time.perf_counter() - start)
-    return times
-
-
-def run_sfmnn_contact(n: int, repeats: int) -> list[float]:
-    """sfmnn with body contact on (Helbing, Farkas and Vicsek 2000, the law JuPedSim's SocialForceModel
-    has), which needs its 0.01 s inner steps: ten force evaluations per 0.1 s record."""
-    from sfmnn.data.crowd import CrowdConfig, simulate_walkers
-    from sfmnn.world.crowds import plaza
-
-    w = walkers(n)
-    layout = plaza(float(np.sqrt(n / DENSITY)))
-    cfg = CrowdConfig(peds=n, seconds=STEPS * DT, dt=DT, inner_steps=10, goal_radius=1e-6)
+    contact_cfg = {"inner_steps": 10} if contact else {"inner_steps": 1, "body": None}
+    cfg = CrowdConfig(peds=n, seconds=STEPS * DT, dt=DT, goal_radius=1e-6, **contact_cfg)
     simulate_walkers(layout, w, cfg)  # warm-up: compilation
     times = []
     for _ in range(repeats):
@@ -167,8 +154,8 @@ def run_pysocialforce(n: int, repeats: int) -> list[float]:
     return times
 
 
-RUNNERS = {"sfmnn": run_sfmnn, "sfmnn + contact": run_sfmnn_contact, "JuPedSim 1.4.2": run_jupedsim, "socialforce 0.2.3": run_socialforce,
-           "PySocialForce 1.1.2": run_pysocialforce}
+RUNNERS = {"sfmnn": run_sfmnn, "sfmnn + contact": functools.partial(run_sfmnn, contact=True), "JuPedSim 1.4.2": run_jupedsim,
+           "socialforce 0.2.3": run_socialforce, "PySocialForce 1.1.2": run_pysocialforce}
 STEP_S = {"sfmnn + contact": 0.01, "JuPedSim 1.4.2": 0.01}  # s per force evaluation (the others: DT)
 PEER_LIMITS = {"socialforce 0.2.3": 1000, "PySocialForce 1.1.2": 400}  # all pairs: N x N arrays (PySocialForce 14 s at 400)
 
