@@ -261,7 +261,7 @@ def test_trajnet_online_learns_the_door_causally(tmp_path, capsys):
     column is today's, SFM-NN); a track ending after every scene changes nothing (causal)."""
     from sfmnn.cli import main
     from sfmnn.data.trajnet import read_trajnet, read_trajnet_rows
-    from sfmnn.experiments.online import evaluate_online_trajnet
+    from sfmnn.experiments.online import evaluate_online_trajnet, markdown_online
 
     predictor = Predictor.from_pretrained("net1")
     path = door_file(tmp_path / "door.ndjson")
@@ -279,6 +279,8 @@ def test_trajnet_online_learns_the_door_causally(tmp_path, capsys):
     assert stranger["scenes"] == result["scenes"]
     assert main(["evaluate", "trajnet", "--online", "--data", str(tmp_path / "door.ndjson"), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["scenes"] == json.loads(json.dumps(result["scenes"]))
+    table = markdown_online(result)  # both tables name their rows' kind: files here
+    assert "| File | n | CV |" in table and "| File | Q1 | Q2 | Q3 | Q4 |" in table and "| door.ndjson | 12 |" in table
     assert main(["evaluate", "trajnet", "--protocol", "online", "--data", str(tmp_path / "door.ndjson")]) == 1
     assert "TrajNet++ files take --online" in capsys.readouterr().err
     assert main(["evaluate", "eth-ucy", "--online"]) == 1

@@ -231,9 +231,9 @@ def markdown_online(result: dict) -> str:
     for scene, row in result["scenes"].items():
         n = row["CV"]["n"]
         lines.append(f"| {scene} | {n} | " + " | ".join(f"{row[c]['ade']:.3f} / {row[c]['fde']:.3f}" for c in columns) + " |")
-    for key, label in (("average", "Average"), ("average_without_eth", "Average without ETH")):
+    for key, average in (("average", "Average"), ("average_without_eth", "Average without ETH")):
         if key in result:
-            lines.append(f"| {label} | | " + " | ".join(f"{result[key][c]['ade']:.3f} / {result[key][c]['fde']:.3f}" for c in columns) + " |")
+            lines.append(f"| {average} | | " + " | ".join(f"{result[key][c]['ade']:.3f} / {result[key][c]['fde']:.3f}" for c in columns) + " |")
     lines += ["", "Gain of SFM-NN site over CV in ADE per quarter of recording time (windows):", "",
               f"| {label} | Q1 | Q2 | Q3 | Q4 |", "|---|---|---|---|---|"]
     for scene, gains in result["quarters"].items():
