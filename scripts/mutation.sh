@@ -22,6 +22,9 @@ tests_for() {
     src/sfmnn/predict/state_estimate.py) echo tests/test_state_estimate.py ;;
     src/sfmnn/world/neighbours.py) echo tests/test_neighbours.py ;;
     src/sfmnn/experiments/trajnet.py) echo tests/test_trajnet.py ;;
+    src/sfmnn/learn/gpb1.py) echo tests/test_gpb1.py ;;
+    src/sfmnn/world/physics.py) echo tests/test_physics.py ;;
+    src/sfmnn/world/social.py) echo tests/test_social.py ;;
     *) return 1 ;;
   esac
 }
