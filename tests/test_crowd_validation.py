@@ -147,3 +147,30 @@ def test_rimea_6_around_a_corner(turn):
 
     result = rimea_6(turn)
     assert result["arrived"] == 20 and result["inside"]
+
+
+# The crossing (issue 30): two orthogonal flows at about 0.8 walkers/m^2 keep moving in the Juelich
+# crossing experiments (BaSiGo; Cao et al. 2017, fundamental diagrams of 90-degree crossing flows:
+# crossing streams move at these densities). Measure: the fraction arrived by 20 s (a walk is 12-24 m;
+# one flow alone: 78% of 45 walkers by 20 s, seed 1) and the fraction of those left below 0.1 m/s.
+# Bands ours: at least half arrived, at most a fifth standing.
+
+
+def test_two_orthogonal_flows_keep_moving_without_body_exclusion():
+    """The anisotropic repulsion alone (body contact off): the crossing flows (82% arrived by 20 s,
+    nobody standing, seed 0); the gridlock below needs bodies that exclude each other."""
+    from sfmnn.experiments.crowd_validation import crossing_flow
+
+    result = crossing_flow(60, body=None)
+    assert abs(result["density"] - 60 / 72) < 1e-9
+    assert result["arrived"][20.0] >= 0.5 and result["stalled"][20.0] <= 0.2
+
+
+@deep
+@pytest.mark.xfail(strict=True, reason="with body contact on (any of its strengths, friction or not) the junction locks: 10% "
+                   "arrived by 20 s, seed 0 (docs/simulator.md, the crossing)")
+def test_two_orthogonal_flows_at_0_8_per_m2_keep_moving():
+    from sfmnn.experiments.crowd_validation import crossing_flow
+
+    result = crossing_flow(60)
+    assert result["arrived"][20.0] >= 0.5 and result["stalled"][20.0] <= 0.2

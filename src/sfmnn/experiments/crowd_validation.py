@@ -199,5 +199,30 @@ def bottleneck_flow(door: float, peds: int = 80, seconds: float = 25.0, seed: in
     return {"door": door, "passed": passed, "flow": flow, "specific_flow": flow / door}
 
 
-__all__ = ["SEYFRIED_SPECIFIC_FLOW", "area_density_speed", "bottleneck_flow", "fundamental_corridor", "fundamental_point",
+STALLED_M_S = 0.1  # m/s: a walker slower than this counts as standing (issue 30's gridlock measure)
+
+
+def crossing_flow(peds: int = 60, seconds: float = 20.0, seed: int = 0, times=(10.0, 20.0), **config) -> dict:
+    """Two orthogonal flows in the crossing layout (sfmnn.world.crowds.crossing: corridors 4 m wide at
+    90 degrees; west arm to east end, south arm to north end), `peds` walkers drawn as sfmnn simulate
+    crowd draws them (CrowdConfig(**config) otherwise). Returns {"density": walkers per m^2 of the
+    flows' start areas (9 m x 4 m each), "arrived": {t: the fraction of all walkers that reached their
+    goal by t s}, "stalled": {t: the fraction of those still walking that are slower than STALLED_M_S}}
+    at each of `times` s (within `seconds`)."""
+    from sfmnn.data.crowd import CrowdConfig, simulate_crowd
+    from sfmnn.world.crowds import crossing, ring
+
+    layout = crossing()
+    crowd = simulate_crowd(layout, CrowdConfig(peds=peds, seconds=seconds, seed=seed, **config))
+    area = sum(float(np.prod(np.ptp(ring(f.start), axis=0))) for f in layout.flows)
+    arrived, stalled = {}, {}
+    for t in times:
+        i = int(round(t / crowd.dt))
+        here = np.isfinite(crowd.velocities[i, :, 0])
+        slow = here & (np.hypot(crowd.velocities[i, :, 0], crowd.velocities[i, :, 1]) < STALLED_M_S)
+        arrived[t], stalled[t] = float(np.mean(~here)), float(slow.sum() / max(here.sum(), 1))
+    return {"density": peds / area, "arrived": arrived, "stalled": stalled}
+
+
+__all__ = ["SEYFRIED_SPECIFIC_FLOW", "STALLED_M_S", "area_density_speed", "bottleneck_flow", "crossing_flow", "fundamental_corridor", "fundamental_point",
            "packed_walkers", "rimea_1", "rimea_6", "trajectory_data", "weidmann_speed"]
