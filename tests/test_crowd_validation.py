@@ -174,3 +174,19 @@ def test_two_orthogonal_flows_at_0_8_per_m2_keep_moving():
 
     result = crossing_flow(60)
     assert result["arrived"][20.0] >= 0.5 and result["stalled"][20.0] <= 0.2
+
+
+# RiMEA test 9 (a large room emptying through four 1 m exits, then through two: the evacuation time
+# about doubles), at a third of the room's sides (10 m x 6.7 m, 111 walkers; the full size is a
+# bench/validation.py row). Band ours: a ratio of 1.6-2.4.
+
+
+@deep
+@pytest.mark.xfail(strict=True, reason="walkers pressed within the navigator's 0.5 m clearance against the wall beside an exit see "
+                   "no waypoint and aim straight at their goal, through the wall: 6 of 111 never leave (docs/simulator.md, RiMEA)")
+def test_rimea_9_with_two_exits_closed_the_room_takes_about_twice_as_long_to_empty():
+    from sfmnn.experiments.crowd_validation import rimea_9
+
+    four, two = (rimea_9(exits, scale=1 / 3, seconds=80.0) for exits in (4, 2))
+    assert four["left_inside"] == 0 and two["left_inside"] == 0
+    assert 1.6 <= two["time"] / four["time"] <= 2.4

@@ -199,6 +199,54 @@ def bottleneck_flow(door: float, peds: int = 80, seconds: float = 25.0, seed: in
     return {"door": door, "passed": passed, "flow": flow, "specific_flow": flow / door}
 
 
+def rimea_9(open_exits: int = 4, scale: float = 1.0, seconds: float = 400.0, seed: int = 0, radius=(0.2, 0.25)) -> dict:
+    """RiMEA test 9 (a large room emptying): a room 30 m x 20 m (times `scale` along each side) with
+    1000 walkers (times scale^2) on an even lattice filling it and four exits 1 m wide (not scaled),
+    two in each 20 m wall, their centres 2 m from the corners (our placement); open_exits 4, or 2
+    (the right wall's closed). Each walker walks to the nearest open exit and on to 2-3 m beyond it;
+    v_d U[1.0, 1.6] m/s, tau, mass from CrowdConfig's ranges, radii `radius` m (the setting for flows,
+    "Bottleneck flow": the default bodies clog doors below 1.2 m). The guideline: with two exits
+    closed the evacuation time about doubles. Returns {"time": s until the last walker left (NaN if
+    some are still inside at `seconds`), "times": {q: s until the fraction q of them left, for q = 0.5,
+    0.9, 0.95, 1}, "left_inside": walkers still in the room at the end, "peds"}."""
+    from sfmnn.data.crowd import CrowdConfig, simulate_walkers
+    from sfmnn.world.crowds import CrowdLayout, Flow
+    from sfmnn.world.scenes import Area, polyline_segments
+
+    if open_exits not in (2, 4):
+        raise InputError(f"RiMEA test 9: open_exits is 4 or 2, got {open_exits}")
+    width, height, door, inset = 30.0 * scale, 20.0 * scale, 1.0, 2.0
+    ys = (inset - door / 2, inset + door / 2, height - inset - door / 2, height - inset + door / 2)  # each exit's edges
+    left = ((0.0, 0.0), (0.0, ys[0])), ((0.0, ys[1]), (0.0, ys[2])), ((0.0, ys[3]), (0.0, height))
+    right = (((width, 0.0), (width, height)),) if open_exits == 2 else tuple(((width, a), (width, b)) for (_, a), (_, b) in left)
+    walls = polyline_segments(((0.0, 0.0), (width, 0.0)), ((0.0, height), (width, height)), *left, *right)
+    exits = [(0.0, inset), (0.0, height - inset)] + ([(width, inset), (width, height - inset)] if open_exits == 4 else [])
+    room = Area("room", (0.0, 0.0), (width, height))
+    beyond = [Area(f"beyond exit {k}", (x - 3.0, y - 1.0) if x == 0 else (x + 2.0, y - 1.0), (x - 2.0, y + 1.0) if x == 0 else (x + 3.0, y + 1.0))
+              for k, (x, y) in enumerate(exits)]
+    layout = CrowdLayout(f"rimea-9-{open_exits}", walls, tuple(Flow(room, b) for b in beyond))
+    n = int(round(1000 * scale * scale))
+    rng = np.random.default_rng(seed)
+    margin = 0.3  # m from the walls to a centre
+    rows = int(np.round(np.sqrt(n * (height - 2 * margin) / (width - 2 * margin))))
+    cols = -(-n // rows)
+    cells = rng.permutation(rows * cols)[:n]
+    start = np.stack([margin + (cells // rows + 0.5) * (width - 2 * margin) / cols,
+                      margin + (cells % rows + 0.5) * (height - 2 * margin) / rows], -1)
+    flow = np.argmin(np.linalg.norm(start[:, None] - np.asarray(exits)[None], axis=-1), axis=1).astype(np.int32)
+    goal = np.array([[rng.uniform(b.lo[0], b.hi[0]), rng.uniform(b.lo[1], b.hi[1])] for b in (beyond[k] for k in flow)])
+    cfg = CrowdConfig(peds=n, seconds=seconds, seed=seed, radius=tuple(radius))
+    walkers = _walkers(start, goal, rng.uniform(*cfg.v_d, n), seed) | {"flow": flow}
+    walkers["radius"] = rng.uniform(*cfg.radius, n)
+    crowd = simulate_walkers(layout, walkers, cfg)
+    x = crowd.positions[..., 0]
+    inside = np.isfinite(x) & (x > 0.0) & (x < width)
+    out = (~inside).sum(axis=1)  # walkers out of the room at each record
+    when = {q: float(np.searchsorted(out, int(np.ceil(q * n))) * crowd.dt) if out[-1] >= np.ceil(q * n) else float("nan")
+            for q in (0.5, 0.9, 0.95, 1.0)}
+    return {"time": when[1.0], "times": when, "left_inside": int(inside[-1].sum()), "peds": n}
+
+
 STALLED_M_S = 0.1  # m/s: a walker slower than this counts as standing (issue 30's gridlock measure)
 
 
@@ -225,4 +273,4 @@ def crossing_flow(peds: int = 60, seconds: float = 20.0, seed: int = 0, times=(1
 
 
 __all__ = ["SEYFRIED_SPECIFIC_FLOW", "STALLED_M_S", "area_density_speed", "bottleneck_flow", "crossing_flow", "fundamental_corridor", "fundamental_point",
-           "packed_walkers", "rimea_1", "rimea_6", "trajectory_data", "weidmann_speed"]
+           "packed_walkers", "rimea_1", "rimea_6", "rimea_9", "trajectory_data", "weidmann_speed"]
