@@ -147,3 +147,46 @@ def test_rimea_6_around_a_corner(turn):
 
     result = rimea_6(turn)
     assert result["arrived"] == 20 and result["inside"]
+
+
+# The crossing (issue 30): two orthogonal flows at about 0.8 walkers/m^2 keep moving in the Juelich
+# crossing experiments (BaSiGo; Cao et al. 2017, fundamental diagrams of 90-degree crossing flows:
+# crossing streams move at these densities). Measure: the fraction arrived by 20 s (a walk is 12-24 m;
+# one flow alone: 78% of 45 walkers by 20 s, seed 1) and the fraction of those left below 0.1 m/s.
+# Bands ours: at least half arrived, at most a fifth standing.
+
+
+def test_two_orthogonal_flows_keep_moving_without_body_exclusion():
+    """The anisotropic repulsion alone (body contact off): the crossing flows (82% arrived by 20 s,
+    nobody standing, seed 0); the gridlock below needs bodies that exclude each other."""
+    from sfmnn.experiments.crowd_validation import crossing_flow
+
+    result = crossing_flow(60, body=None)
+    assert abs(result["density"] - 60 / 72) < 1e-9
+    assert result["arrived"][20.0] >= 0.5 and result["stalled"][20.0] <= 0.2
+
+
+@deep
+@pytest.mark.xfail(strict=True, reason="with body contact on (any of its strengths, friction or not) the junction locks: 10% "
+                   "arrived by 20 s, seed 0 (docs/simulator.md, the crossing)")
+def test_two_orthogonal_flows_at_0_8_per_m2_keep_moving():
+    from sfmnn.experiments.crowd_validation import crossing_flow
+
+    result = crossing_flow(60)
+    assert result["arrived"][20.0] >= 0.5 and result["stalled"][20.0] <= 0.2
+
+
+# RiMEA test 9 (a large room emptying through four 1 m exits, then through two: the evacuation time
+# about doubles), at a third of the room's sides (10 m x 6.7 m, 111 walkers; the full size is a
+# bench/validation.py row). Band ours: a ratio of 1.6-2.4.
+
+
+@deep
+@pytest.mark.xfail(strict=True, reason="walkers pressed within the navigator's 0.5 m clearance against the wall beside an exit see "
+                   "no waypoint and aim straight at their goal, through the wall: 6 of 111 never leave (docs/simulator.md, RiMEA)")
+def test_rimea_9_with_two_exits_closed_the_room_takes_about_twice_as_long_to_empty():
+    from sfmnn.experiments.crowd_validation import rimea_9
+
+    four, two = (rimea_9(exits, scale=1 / 3, seconds=80.0) for exits in (4, 2))
+    assert four["left_inside"] == 0 and two["left_inside"] == 0
+    assert 1.6 <= two["time"] / four["time"] <= 2.4
