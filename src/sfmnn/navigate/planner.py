@@ -218,9 +218,12 @@ def _risk_terms(r, means, probs, cov, radii, robot_radius: float):
     shrink = jnp.maximum(0.0, 1.0 - reach * inv)  # the vector from the disc's edge, 0 inside it
     ex, ey = dx * shrink, dy * shrink
     a, b, c = cov[:, :, None, :, 0] + FLOOR_M**2, cov[:, :, None, :, 1], cov[:, :, None, :, 2] + FLOOR_M**2
-    q = (c * ex * ex - 2 * b * ex * ey + a * ey * ey) / (a * c - b * b)
+    det = a * c - b * b
+    q = (c * ex * ex - 2 * b * ex * ey + a * ey * ey) / det
     w = probs[:, :, None, None]
-    risk = jnp.sum(w * jnp.exp(-0.5 * q), axis=(0, 1))
+    # the floor's kernel averaged over the person's predicted position: its peak falls as the spread grows
+    # (FLOOR_M^2 / sqrt(det)), so an uncertain person is a faint wide risk, not a wide wall
+    risk = jnp.sum(w * (FLOOR_M**2 * jax.lax.rsqrt(det)) * jnp.exp(-0.5 * q), axis=(0, 1))
     gap = (dx * dx + dy * dy) * inv - reach  # m between the bodies
     space = jnp.sum(w * jnp.maximum(0.0, PERSONAL_SPACE_M - gap), axis=(0, 1)) / PERSONAL_SPACE_M
     return risk, space
