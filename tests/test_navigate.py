@@ -159,6 +159,23 @@ def test_wilson_interval_closed_form():
     assert wilson(20, 20) == (pytest.approx(20 / (20 + z2)), 1.0)
 
 
+def test_the_collision_risk_is_the_floors_kernel_averaged_over_the_forecasts_spread():
+    from sfmnn.navigate.planner import FLOOR_M, _risk_terms
+
+    # one person at the origin, the robot inside its disc (0.1 m off), then 0.3 m beyond the disc's edge
+    r = np.array([[[0.1, 0.0]], [[0.9, 0.0]]], np.float32)  # (C=2, H=1, 2)
+    means, probs, radii = np.zeros((1, 1, 1, 2), np.float32), np.ones((1, 1), np.float32), np.full(1, 0.3, np.float32)
+    for sd in (0.0, 0.2, 0.5):
+        cov = np.array([[[[sd**2, 0.0, sd**2]]]], np.float32)  # (xx, xy, yy) m^2
+        risk = np.asarray(_risk_terms(r, means, probs, cov, radii, 0.3)[0])[:, 0]
+        var = FLOOR_M**2 + sd**2
+        # inside the disc: the Gaussian's peak relative to the floor's, FLOOR^2 / (FLOOR^2 + sd^2) (1 for a point)
+        assert risk[0] == pytest.approx(FLOOR_M**2 / var, rel=1e-5)
+        # 0.3 m from the disc: the same peak times exp(-d^2 / 2 var)
+        assert risk[1] == pytest.approx(FLOOR_M**2 / var * math.exp(-0.5 * 0.3**2 / var), rel=1e-4)
+    assert np.asarray(_risk_terms(r, means, probs, np.zeros((1, 1, 1, 3), np.float32), radii, 0.3)[0])[0, 0] == 1.0  # exactly
+
+
 def run_cli(capsys, *argv):
     try:
         code = main(list(argv))

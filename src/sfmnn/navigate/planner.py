@@ -18,9 +18,11 @@ compare predictors with, not a navigation stack: small, deterministic, and the s
 - **Cost** (in seconds, per candidate): progress (the mean distance still to go over the horizon
   divided by max_speed, plus the final one; by way of the waypoint) + collision risk + personal space + smoothness + walls.
   The collision risk of being at r at time t against a predicted person with mean m, covariance S
-  and probability w per hypothesis (a mode, or the one path) is w exp(-q/2), q the squared
-  Mahalanobis distance, under S + FLOOR_M^2 I, of r from the disc of radius robot + person radius
-  about m (so 1 inside the disc: the penalty is a smoothed probability that the bodies overlap);
+  and probability w per hypothesis (a mode, or the one path) is
+  w FLOOR_M^2 / sqrt(det(S + FLOOR_M^2 I)) exp(-q/2), q the squared Mahalanobis distance, under
+  S + FLOOR_M^2 I, of r from the disc of radius robot + person radius about m: the floor's kernel
+  averaged over where the person may be (1 inside the disc for a point forecast; lower and wider the
+  more uncertain the forecast, so uncertain people are faint wide risks, not walls);
   summed over people and hypotheses, discounted by `discount` per prediction step. Personal space:
   (0.5 m - body gap)_+ / 0.5 m per second. Walls: a candidate that comes within the robot's radius
   of a wall segment costs `WALL_COST` (never chosen over one that does not), and nearer than
@@ -218,12 +220,14 @@ def _risk_terms(r, means, probs, cov, radii, robot_radius: float):
     shrink = jnp.maximum(0.0, 1.0 - reach * inv)  # the vector from the disc's edge, 0 inside it
     ex, ey = dx * shrink, dy * shrink
     a, b, c = cov[:, :, None, :, 0] + FLOOR_M**2, cov[:, :, None, :, 1], cov[:, :, None, :, 2] + FLOOR_M**2
-    det = a * c - b * b
-    q = (c * ex * ex - 2 * b * ex * ey + a * ey * ey) / det
+    q = (c * ex * ex - 2 * b * ex * ey + a * ey * ey) / (a * c - b * b)
     w = probs[:, :, None, None]
-    # the floor's kernel averaged over the person's predicted position: its peak falls as the spread grows
-    # (FLOOR_M^2 / sqrt(det)), so an uncertain person is a faint wide risk, not a wide wall
-    risk = jnp.sum(w * (FLOOR_M**2 * jax.lax.rsqrt(det)) * jnp.exp(-0.5 * q), axis=(0, 1))
+    # the floor's kernel averaged over the person's predicted position: its peak falls as the spread grows,
+    # FLOOR_M^2 / sqrt(det(S + FLOOR_M^2 I)), so an uncertain person is a faint wide risk, not a wide wall;
+    # written with S / FLOOR_M^2 so that a point forecast (S = 0) gets exactly 1
+    sa, sb, sc = cov[:, :, None, :, 0] / FLOOR_M**2, cov[:, :, None, :, 1] / FLOOR_M**2, cov[:, :, None, :, 2] / FLOOR_M**2
+    peak = jax.lax.rsqrt((1.0 + sa) * (1.0 + sc) - sb * sb)
+    risk = jnp.sum(w * peak * jnp.exp(-0.5 * q), axis=(0, 1))
     gap = (dx * dx + dy * dy) * inv - reach  # m between the bodies
     space = jnp.sum(w * jnp.maximum(0.0, PERSONAL_SPACE_M - gap), axis=(0, 1)) / PERSONAL_SPACE_M
     return risk, space
