@@ -14,7 +14,8 @@ compare predictors with, not a navigation stack: small, deterministic, and the s
   forward speed changes by <= max_accel dt and the robot moves along its heading. Both: |v| <=
   max_speed, p += v dt after v is updated (the house's semi-implicit step).
 - **Around walls** the controls head for the next waypoint of the shortest collision-free path
-  (`sfmnn.world.navigation`, the simulator's visibility graph) instead of the goal itself.
+  (`sfmnn.world.navigation`, the simulator's visibility graph) instead of the goal itself, looked up
+  every WAYPOINT_EVERY_S s of a rollout and held in between (the visibility test is a cycle's main cost).
 - **Cost** (in seconds, per candidate): progress (the mean distance still to go over the horizon
   divided by max_speed, plus the final one; by way of the waypoint) + collision risk + personal space + smoothness + walls.
   The collision risk of being at r at time t against a predicted person with mean m, covariance S
@@ -50,6 +51,7 @@ FLOOR_M = 0.1  # m: sd added to every predicted position (body sway, tracking): 
 WALL_COST = 1e4  # s: a plan that touches a wall
 WALL_MARGIN_M = 0.2  # m beyond the radius where the wall term starts
 FAR = 1e6  # m: where padded people and walls are put
+WAYPOINT_EVERY_S = 0.5  # s of a rollout between looking up the navigator's next waypoint (walls only)
 CONSIDERED = 16  # people scored: the nearest to the robot (by their forecast's closest approach to where it is)
 
 
@@ -173,16 +175,25 @@ def _to_go(p, goal, nav):
 
 
 def _rollout(controls, state, goal, nav, robot: Robot, steps: int):
-    """Positions, velocities, headings (C, T, ...) of candidate controls (C, T, 2) from state (p (2,),
-    v (2,), heading ()), the desired velocity toward the goal (2,) m (by way of `_to_go`'s waypoint)
-    rotated by each step's offset, slowing down over the last SLOW_DOWN_M still to go."""
+    """Positions, velocities, headings and the distance still to go (C, T, ...) of candidate controls
+    (C, T, 2) from state (p (2,), v (2,), heading ()), the desired velocity toward the goal (2,) m (by
+    way of `_to_go`'s waypoint) rotated by each step's offset, slowing down over the last SLOW_DOWN_M
+    still to go. With walls the waypoint is looked up every WAYPOINT_EVERY_S s of the rollout (the
+    visibility test is most of a cycle's cost) and held in between."""
     p0, v0, h0 = state
     c = controls.shape[0]
-    carry = (jnp.broadcast_to(p0, (c, 2)), jnp.broadcast_to(v0, (c, 2)), jnp.broadcast_to(h0, (c,)))
+    every = max(1, int(round(WAYPOINT_EVERY_S / STEP_S)))
+    start = (jnp.broadcast_to(p0, (c, 2)), jnp.broadcast_to(v0, (c, 2)), jnp.broadcast_to(h0, (c,)))
+    carry = (*start, jnp.broadcast_to(goal, (c, 2)).astype(start[0].dtype))
 
-    def step(carry, u):
-        p, v, h = carry
-        target, dist = _to_go(p, goal, nav)
+    def step(carry, xs):
+        k, u = xs
+        p, v, h, target = carry
+        if nav is None:
+            target, dist = _to_go(p, goal, nav)
+        else:
+            target = jax.lax.cond(k % every == 0, lambda: _to_go(p, goal, nav)[0], lambda: target)
+            dist = jnp.sqrt(jnp.sum((target - p) ** 2, -1)) + jnp.sqrt(jnp.sum((goal - target) ** 2, -1))
         to_target = target - p
         base = jnp.arctan2(to_target[:, 1], to_target[:, 0])
         want_h = base + u[:, 0]
@@ -203,10 +214,14 @@ def _rollout(controls, state, goal, nav, robot: Robot, steps: int):
                          0.0, robot.max_speed)
             v = s[:, None] * jnp.stack([jnp.cos(h), jnp.sin(h)], -1)
         p = p + v * STEP_S
-        return (p, v, h), (p, v, h)
+        if nav is None:
+            togo = jnp.sqrt(jnp.sum((goal - p) ** 2, -1))
+        else:  # by way of the held waypoint
+            togo = jnp.sqrt(jnp.sum((target - p) ** 2, -1)) + jnp.sqrt(jnp.sum((goal - target) ** 2, -1))
+        return (p, v, h, target), (p, v, h, togo)
 
-    _, (ps, vs, hs) = jax.lax.scan(step, carry, jnp.swapaxes(controls, 0, 1))
-    return jnp.swapaxes(ps, 0, 1), jnp.swapaxes(vs, 0, 1), jnp.swapaxes(hs, 0, 1)
+    _, (ps, vs, hs, togo) = jax.lax.scan(step, carry, (jnp.arange(steps), jnp.swapaxes(controls, 0, 1)))
+    return tuple(jnp.swapaxes(a, 0, 1) for a in (ps, vs, hs, togo))
 
 
 def _risk_terms(r, means, probs, cov, radii, robot_radius: float):
@@ -236,8 +251,7 @@ def _risk_terms(r, means, probs, cov, radii, robot_radius: float):
 def _plan(controls, state, goal, nav, means, probs, cov, radii, walls, *, robot: Robot, config: PlannerConfig):
     """Every candidate rolled out and scored; the index of the cheapest, its cost terms, the rollouts.
     nav: None, or the walls' (Navigator, GoalPlan)."""
-    ps, vs, hs = _rollout(controls, state, goal, nav, robot, config.steps)
-    dist = _to_go(ps, goal, nav)[1]  # (C, T) m still to go
+    ps, vs, hs, dist = _rollout(controls, state, goal, nav, robot, config.steps)  # dist (C, T) m still to go
     progress = (jnp.mean(dist, -1) + dist[:, -1]) / robot.max_speed
     at = ps[:, config.stride - 1::config.stride]  # (C, H, 2) at the forecast's times
     risk, space = _risk_terms(at, means, probs, cov, radii, robot.radius)
