@@ -5,14 +5,17 @@ MODE_OBS_DT, the modes sorted by probability. Called by `Predictor.predict` for 
 import functools
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
-from sfmnn.learn.modes import BACKTEST, compiled_mode_logits
+from sfmnn.learn.modes import BACKTEST, mode_logits
 from sfmnn.predict.dynamics import Interaction, rollout_modes
 from sfmnn.predict.histories import STILL_, PreparedHistories
 from sfmnn.predict.mode_states import filter_inputs
 from sfmnn.predict.prediction import Prediction
-from sfmnn.predict.readout import STATUS_NAMES, path_covariance, positions_at
+from sfmnn.predict.readout import STATUS_NAMES, read_out
+from sfmnn.predict.state_estimate import TrackingNoise
+from sfmnn.predict.uncertainty import MotionNoise, covariance_components
 
 MODE_OBS_DT = 0.4  # s between the samples a mode model's filter reads (the ETH/UCY step it was trained on)
 MODE_OBS = 8  # and how many: the benchmark's observation (2.8 s back from the last sample)
@@ -23,28 +26,30 @@ def predict_modes(predictor, hist: PreparedHistories, b: int, steps: int, H: int
     """A mode model's Prediction (`Predictor.predict` with a ModeModel, `predictor`): every mode rolled out from each pedestrian's estimated state (each
     reacting to the robot of inter, an Interaction over the b pedestrians), the probabilities from
     its GPB1 filter over the history resampled at MODE_OBS_DT (sfmnn.learn.modes), the modes sorted
-    by probability; extra: the Prediction's robot fields."""
+    by probability; extra: the Prediction's robot fields. The whole chain after the state estimate is
+    one compiled call per bucket (`mode_chain`); here only the padding and the float64 shift to each
+    origin (float32 keeps metres around a pedestrian, not 1e6 m coordinates)."""
     n, k = hist.origin.shape[0], predictor.spec.modes
-    v0 = np.zeros((b, 2), np.float32)
-    v0[:n] = hist.velocity
-    samples = np.zeros((b, MODE_OBS, 2))
+    hold = hist.status >= STILL_  # standing: held at its estimated position, no direction shown
+    v0, lag, state_cov = np.zeros((b, 2), np.float32), np.zeros(b, np.float32), np.zeros((b, 3), np.float32)
+    v0[:n], lag[:n], state_cov[:n] = hist.velocity, hist.lag, hist.state_cov
+    held = np.ones(b, bool)
+    held[:n] = hold
+    samples = np.zeros((b, MODE_OBS, 2), np.float32)
     samples[:n] = hist.grid.transpose(1, 0, 2)  # at MODE_OBS_DT, NaN before the first sample
-    back = [np.asarray(a, np.float32) for a in filter_inputs(samples, MODE_OBS_DT, predictor.tracking_noise)]
-    earlier = np.where(back[4][:, :1], back[1], v0)  # the velocity 2 s before (the trends'); v0 if not seen then
-    launched = mode_rollout(predictor.spec, predictor._params, v0, earlier, steps, inter)
-    logp = np.asarray(compiled_mode_logits(predictor.spec, predictor._params, v0, *back, MODE_OBS_DT), np.float64)[:n]
+    rel, cov, logp, order = mode_chain(predictor.spec, predictor._params, v0, samples, lag, held, state_cov, steps, H, float(step), every,
+                                       float(predictor.dt), predictor.tracking_noise, predictor.motion_noise, inter)
+    logp, order = np.asarray(logp, np.float64)[:n], np.asarray(order)[:n]
     probs = np.exp(logp - logp.max(axis=1, keepdims=True))
-    probs[hist.status >= STILL_] = 1.0  # standing: no direction shown
+    probs[hold] = 1.0
     probs /= probs.sum(axis=1, keepdims=True)
-    order = np.argsort(-probs, axis=1, kind="stable")
-    probs = np.take_along_axis(probs, order, axis=1)
-    flat = positions_at(np.asarray(launched), hist, k, H, step, every, predictor.dt)  # (H, 2, N * K)
-    flat = flat[:, :, (np.arange(n)[:, None] * k + order).reshape(-1)]  # most probable first
+    probs = np.take_along_axis(probs, order, axis=1)  # most probable first, as the paths
+    flat = np.add(np.asarray(rel)[:, :, : n * k], np.repeat(hist.origin.T, k, axis=1)[None])  # (H, 2, N * K) float64
     best = flat[:, :, ::k]
     noise = predictor.motion_noise
 
     def uncertainty():  # the best mode's covariance is its column of the modes' (each path's own)
-        modes = path_covariance(flat, hist, times_out, noise, k)  # (N K, H, 2, 2)
+        modes = np.asarray(cov)[..., : n * k].astype(np.float64).transpose(3, 0, 1, 2)  # (N K, H, 2, 2)
         return modes[::k], None, modes.reshape(n, k, H, 2, 2)
 
     return Prediction(best.transpose(2, 0, 1), times_out, hist.t0, STATUS_NAMES[hist.status], motion_noise=noise,
@@ -52,13 +57,35 @@ def predict_modes(predictor, hist: PreparedHistories, b: int, steps: int, H: int
                       mode_paths=flat.reshape(H, 2, n, k).transpose(2, 3, 0, 1), mode_probs=probs, **(extra or {}))
 
 
-@functools.partial(jax.jit, static_argnames=("spec", "steps"))
-def mode_rollout(spec, params, v0, back_v, steps: int, inter: Interaction | None = None):
-    """A mode model's paths (steps, 2, B * K) m relative to each start, pedestrian-major then mode
-    (the layout `readout.positions_at` reads), from the start velocities v0 (B, 2) m/s and the
-    velocities back_v (B, 2) seen MODE_OBS_DT * BACKTEST s earlier; inter: the robot's
-    (dynamics.rollout_modes)."""
-    return rollout_modes(spec, params, v0, back_v, BACKTEST * MODE_OBS_DT, steps, inter)
+@functools.partial(jax.jit, static_argnames=("spec", "steps", "H", "step", "every", "dt", "tracking_noise", "motion_noise"))
+def mode_chain(spec, params, v0, samples, lag, hold, state_cov, steps: int, H: int, step: float, every: int, dt: float,
+               tracking_noise: TrackingNoise, motion_noise: MotionNoise, inter: Interaction | None = None):
+    """A mode model's whole prediction for a padded batch of B, one compiled call (the reference
+    functions, each with xp=jax.numpy): the filter's inputs (`filter_inputs` of samples (B, MODE_OBS, 2)
+    m at MODE_OBS_DT relative to each origin), every mode's rollout from the start velocities v0 (B,
+    2) m/s (`rollout_modes`, inter: the robot's), the modes' log-probabilities (`mode_logits`), the
+    paths read at step .. H step s after t0 (every: rollout steps per step, 0: `read_out` interpolates,
+    as for the late ones, lag (B,) s each one's last sample before t0)
+    and each path's covariance (`covariance_components`, state_cov (B, 3) the filter's). Returns
+    (rel (H, 2, B K) m relative to each origin, most probable mode first, 0 for the held (B,) ones;
+    cov (H, 2, 2, B K) m^2; logp (B, K) unsorted; order (B, K) the modes most probable first)."""
+    k, b = spec.modes, v0.shape[0]
+    back = filter_inputs(samples, MODE_OBS_DT, tracking_noise, xp=jnp)
+    earlier = jnp.where(back[4][:, :1], back[1], v0)  # the velocity 2 s before (the trends'); v0 if not seen then
+    out = rollout_modes(spec, params, v0, earlier, BACKTEST * MODE_OBS_DT, steps, inter)
+    logp = mode_logits(spec, params, v0, *back, MODE_OBS_DT)
+    key = jnp.where(hold[:, None], 0.0, logp - logp.max(axis=1, keepdims=True))  # standing: uniform, modes kept in order
+    order = jnp.argsort(-key, axis=1, stable=True)
+    cols = (jnp.arange(b)[:, None] * k + order).reshape(-1)
+    lag_k = jnp.repeat(lag, k)
+    rel = read_out(out, lag_k, dt, step, H, xp=jnp)
+    if every:  # on the rollout's steps: read, not interpolated (as `positions_at`), but for the late ones
+        rel = jnp.where(lag_k > 1e-9, rel, out[every - 1 :: every][:H])
+    rel = rel[:, :, cols]
+    rel = jnp.where(jnp.repeat(hold, k), 0.0, rel)
+    ahead = step * jnp.arange(1, H + 1, dtype=jnp.float32)[:, None] + lag[None]
+    cov = covariance_components(rel, jnp.zeros((2, b), rel.dtype), v0.T, state_cov.T, ahead, motion_noise, k, xp=jnp)
+    return rel, cov, logp, order
 
 
-__all__ = ["MODE_OBS", "MODE_OBS_DT", "mode_rollout", "predict_modes"]
+__all__ = ["MODE_OBS", "MODE_OBS_DT", "mode_chain", "predict_modes"]

@@ -11,23 +11,24 @@ from sfmnn.learn.modes import BACKTEST
 from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights
 
 
-def filter_inputs(samples: np.ndarray, dt: float, noise: TrackingNoise = TrackingNoise()):
+def filter_inputs(samples, dt: float, noise: TrackingNoise = TrackingNoise(), xp=np):
     """(back_p, back_v (N, 2), back_cov (N, 3), tail (N, BACKTEST, 2), tail_mask (N, BACKTEST)) from
     samples (N, T, 2) m taken dt s apart (T > BACKTEST + 1), in any frame (the answer is in the same
     one): the filter's position, velocity and covariance (pp, pv, vv) per axis after the first
     T - BACKTEST samples, and the BACKTEST samples after them. A row with a missing (NaN) sample gets
-    zeros and tail_mask False (no evidence: the priors)."""
-    samples = np.asarray(samples, np.float64)
+    zeros and tail_mask False (no evidence: the priors). xp: numpy (float64), or jax.numpy inside a
+    compiled call (in the samples' float32)."""
+    samples = np.asarray(samples, np.float64) if xp is np else samples
     n, t = samples.shape[:2]
     b = t - BACKTEST
     if b < 2:
         raise ValueError(f"the mode filter needs more than {BACKTEST + 1} samples, got {t}")
-    complete = np.isfinite(samples).all(axis=(1, 2))
-    z = np.where(complete[:, None, None], samples, 0.0)
+    complete = xp.isfinite(samples).all(axis=(1, 2))
+    z = xp.where(complete[:, None, None], samples, 0.0)
     wp, wv, cov = filter_weights(b, float(dt), noise)
-    back_p = np.einsum("t,ntc->nc", wp, z[:, :b])
-    back_v = np.einsum("t,ntc->nc", wv, z[:, :b])
-    return back_p, back_v, np.repeat(cov[None], n, axis=0), z[:, b:], np.repeat(complete[:, None], BACKTEST, axis=1)
+    back_p = xp.einsum("t,ntc->nc", wp, z[:, :b])
+    back_v = xp.einsum("t,ntc->nc", wv, z[:, :b])
+    return back_p, back_v, xp.repeat(cov[None], n, axis=0), z[:, b:], xp.repeat(complete[:, None], BACKTEST, axis=1)
 
 
 @functools.lru_cache(maxsize=16)

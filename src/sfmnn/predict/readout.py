@@ -32,17 +32,18 @@ def positions_at(out: np.ndarray, hist: PreparedHistories, m: int, H: int, step:
     return flat
 
 
-def read_out(rel: np.ndarray, lag: np.ndarray, dt: float, step: float, H: int) -> np.ndarray:
+def read_out(rel, lag, dt: float, step: float, H: int, xp=np):
     """Positions (H, 2, C) at lag + step .. lag + H step, linearly from a rollout at dt (rel (S, 2, C),
-    the positions at dt .. S dt after each column's last sample; lag (C,) s)."""
+    the positions at dt .. S dt after each column's last sample; lag (C,) s). xp: numpy (float64), or
+    jax.numpy inside a compiled call (in rel's float32)."""
     s, _, c = rel.shape
-    full = np.concatenate([np.zeros((1, 2, c), rel.dtype), rel]).astype(np.float64)  # (S + 1, 2, C)
-    u = np.clip((lag[None] + step * np.arange(1, H + 1)[:, None]) / dt, 0.0, s)  # (H, C)
-    left = np.minimum(np.floor(u + 1e-9).astype(int), s - 1)
-    w = np.clip(u - left, 0.0, 1.0)[:, None]
-    cols = np.arange(c)[None, None]
-    a = full[left[:, None], np.arange(2)[None, :, None], cols]
-    b = full[left[:, None] + 1, np.arange(2)[None, :, None], cols]
+    full = xp.concatenate([xp.zeros((1, 2, c), rel.dtype), rel]).astype(np.float64 if xp is np else rel.dtype)  # (S + 1, 2, C)
+    u = xp.clip((lag[None] + step * xp.arange(1, H + 1)[:, None]) / dt, 0.0, s)  # (H, C)
+    left = xp.minimum(xp.floor(u + 1e-9).astype(int), s - 1)
+    w = xp.clip(u - left, 0.0, 1.0)[:, None]
+    cols = xp.arange(c)[None, None]
+    a = full[left[:, None], xp.arange(2)[None, :, None], cols]
+    b = full[left[:, None] + 1, xp.arange(2)[None, :, None], cols]
     return a + w * (b - a)
 
 

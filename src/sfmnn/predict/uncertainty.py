@@ -151,43 +151,39 @@ def headings(positions: np.ndarray, origin: np.ndarray, velocity: np.ndarray) ->
     return _headings(flat, np.ascontiguousarray(origin.T), v, np.hypot(v[0], v[1])).transpose(2, 0, 1)
 
 
-def _headings(flat: np.ndarray, origin: np.ndarray, velocity: np.ndarray, speed: np.ndarray) -> np.ndarray:
-    """`headings` in component form: flat (H, 2, C), origin and velocity (2, C), speed (C,) -> (H, 2, C)."""
-    u0 = np.where(speed > 1e-9, velocity / np.maximum(speed, 1e-12), np.array([[1.0], [0.0]]))
-    steps = np.empty_like(flat)
-    steps[0] = flat[0] - origin
-    np.subtract(flat[1:], flat[:-1], out=steps[1:])
-    steps += 1e-6 * u0  # a step of 1 um along the first heading: a path that does not move keeps it
+def _headings(flat, origin, velocity, speed, xp=np):
+    """`headings` in component form: flat (H, 2, C), origin and velocity (2, C), speed (C,) -> (H, 2, C)
+    (xp: numpy, or jax.numpy inside a compiled call)."""
+    u0 = xp.where(speed > 1e-9, velocity / xp.maximum(speed, 1e-12), xp.array([[1.0], [0.0]], flat.dtype))
+    steps = xp.concatenate([(flat[0] - origin)[None], flat[1:] - flat[:-1]])
+    steps = steps + 1e-6 * u0  # a step of 1 um along the first heading: a path that does not move keeps it
     sx, sy = steps[:, 0], steps[:, 1]
-    steps /= np.sqrt(sx * sx + sy * sy)[:, None]  # not np.hypot: much slower here (docs/benchmarks.md); no overflow at metres
-    return steps
+    return steps / xp.sqrt(sx * sx + sy * sy)[:, None]  # not np.hypot: much slower here (docs/benchmarks.md); no overflow at metres
 
 
-def covariance_components(flat: np.ndarray, origin: np.ndarray, velocity: np.ndarray, state_cov: np.ndarray,
-                          ahead: np.ndarray, noise: MotionNoise, paths_per: int = 1) -> np.ndarray:
+def covariance_components(flat, origin, velocity, state_cov, ahead, noise: MotionNoise, paths_per: int = 1, xp=np):
     """The covariance of C paths in component form (every quantity a vector: long inner loops): flat
     (H, 2, C) m positions, C = N paths_per (path c: pedestrian c // paths_per, e.g. its goals or
     modes), and per pedestrian origin (2, N) m and velocity (2, N) m/s the estimated state, state_cov
     (3, N) the filter's (pp, pv, vv), ahead (H, 1) or (H, N) s after each one's last sample.
-    Returns (H, 2, 2, C) m^2; `position_covariance` is the same in the (C, H, 2, 2) shapes."""
-    speed = np.hypot(velocity[0], velocity[1])
+    Returns (H, 2, 2, C) m^2; `position_covariance` is the same in the (C, H, 2, 2) shapes. xp: numpy,
+    or jax.numpy inside a compiled call (the headings only need the path's steps: flat and origin may
+    be relative to any common point)."""
+    speed = xp.hypot(velocity[0], velocity[1])
     sa, sc = sds(noise, ahead, speed)  # per pedestrian: the powers on (H, 1) when ahead is shared
     va, vc = sa * sa, sc * sc
     var = state_variance(state_cov.T, ahead)  # (H, N)
     if paths_per > 1:  # every path of a pedestrian shares its state and its time ahead
-        va, vc, var, origin, velocity, speed = (np.repeat(a, paths_per, axis=-1) for a in (va, vc, var, origin, velocity, speed))
-    u = _headings(flat, origin, velocity, speed)
+        va, vc, var, origin, velocity, speed = (xp.repeat(a, paths_per, axis=-1) for a in (va, vc, var, origin, velocity, speed))
+    u = _headings(flat, origin, velocity, speed, xp)
     ux, uy = u[:, 0], u[:, 1]  # (H, C)
     f = noise.variance_factor
-    cov = np.empty((flat.shape[0], 2, 2, flat.shape[2]))
     uxx, uyy = ux * ux, uy * uy
-    cov[:, 0, 0] = f * (var + va * uxx + vc * uyy)
-    cov[:, 1, 1] = f * (var + va * uyy + vc * uxx)
-    cov[:, 0, 1] = f * (va - vc) * ux * uy
-    cov[:, 1, 0] = cov[:, 0, 1]
-    unknown = np.isnan(state_cov[0])
-    if unknown.any():  # no state (never seen): the whole matrix is unknown
-        cov[..., np.repeat(unknown, paths_per)] = np.nan
+    xx, yy, xy = f * (var + va * uxx + vc * uyy), f * (var + va * uyy + vc * uxx), f * (va - vc) * ux * uy
+    cov = xp.stack([xp.stack([xx, xy], 1), xp.stack([xy, yy], 1)], 1)  # (H, 2, 2, C)
+    unknown = xp.isnan(state_cov[0])  # no state (never seen): the whole matrix is unknown
+    if xp is not np or unknown.any():
+        cov = xp.where(xp.repeat(unknown, paths_per), xp.nan, cov)
     return cov
 
 
