@@ -82,3 +82,59 @@ def test_the_mode_filter_follows_the_mode_the_walker_takes():
     assert np.exp(log_mu.max(1)).mean() > 0.6  # against 1/3 uniform
     unseen = np.asarray(filter_evidence(spec, params, back_p, back_v, cov, tail, ~seen, 0.4))
     np.testing.assert_allclose(unseen, math.log(1 / 3), rtol=1e-6)
+
+
+def _textbook_cycle(x, P, mu, a, z, dt, sigma_a, R, T):
+    """One GPB1 cycle for one pedestrian, written out as Bar-Shalom states it (numpy, float64, loops)."""
+    F = np.block([[np.eye(2), dt * np.eye(2)], [np.zeros((2, 2)), np.eye(2)]])
+    G = np.vstack([0.5 * dt**2 * np.eye(2), dt * np.eye(2)])
+    g = np.array([[0.5 * dt**2], [dt]])
+    Q = sigma_a**2 * np.kron(g @ g.T, np.eye(2))
+    H = np.hstack([np.eye(2), np.zeros((2, 2))])
+    P_pred = F @ P @ F.T + Q
+    S = H @ P_pred @ H.T + R
+    K = P_pred @ H.T @ np.linalg.inv(S)
+    P_upd = (np.eye(4) - K @ H) @ P_pred @ (np.eye(4) - K @ H).T + K @ R @ K.T
+    xs, logliks = [], []
+    for a_j in a:
+        x_pred = F @ x + G @ a_j
+        nu = z - H @ x_pred
+        xs.append(x_pred + K @ nu)
+        logliks.append(-0.5 * nu @ np.linalg.solve(S, nu) - 0.5 * np.log(np.linalg.det(2 * np.pi * S)))
+    logliks = np.array(logliks)
+    prior = mu @ T  # sum_i mu_i T[i, j]
+    post = np.exp(logliks) * prior
+    return np.array(xs), P_upd, post / post.sum(), logliks
+
+
+def test_a_cycle_with_correlated_covariance_forces_and_switching_is_the_textbook_one():
+    """General position (the tests above keep P's axes uncorrelated and a = 0): a full 4 x 4 P with
+    x-y correlations, three modes with different accelerations, a measurement noise with a
+    correlation, a Markov transition; every output of `update` and `merge` against the cycle written
+    out with matrix inverses and determinants, pedestrian by pedestrian."""
+    rng = np.random.default_rng(11)
+    n, m, dt, sigma_a = 5, 3, 0.4, 0.7
+    A = rng.normal(0.0, 0.3, (n, 4, 4))
+    P = A @ np.swapaxes(A, 1, 2) + 0.05 * np.eye(4)  # symmetric positive definite, correlated everywhere
+    x = rng.normal(0.0, 1.0, (n, 4)) + [3.0, -2.0, 0.0, 0.0]
+    a = rng.normal(0.0, 0.8, (n, m, 2))
+    z = x[:, :2] + dt * x[:, 2:] + rng.normal(0.0, 0.2, (n, 2))
+    R = np.array([[0.04, 0.01], [0.01, 0.02]])
+    T = np.array([[0.8, 0.15, 0.05], [0.1, 0.7, 0.2], [0.25, 0.25, 0.5]])
+    mu = rng.dirichlet(np.ones(m), n)
+    F, G, Q1 = gpb1.motion_matrices(dt)
+    f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
+    x_modes, P_upd, log_post, loglik = gpb1.update(f32(x), f32(P), f32(np.log(mu)), f32(a), f32(z), f32(F), f32(G),
+                                                   f32(sigma_a**2 * Q1), f32(R), f32(np.log(T)))
+    x_m, P_m = gpb1.merge(jnp.exp(log_post), x_modes, P_upd)
+    for i in range(n):
+        want_x, want_P, want_post, want_ll = _textbook_cycle(x[i], P[i], mu[i], a[i], z[i], dt, sigma_a, R, T)
+        np.testing.assert_allclose(np.asarray(x_modes[i]), want_x, atol=2e-5, err_msg=f"pedestrian {i}: mode states")
+        np.testing.assert_allclose(np.asarray(P_upd[i]), want_P, atol=2e-5, err_msg=f"pedestrian {i}: updated covariance")
+        np.testing.assert_allclose(np.asarray(loglik[i]), want_ll, atol=2e-4, err_msg=f"pedestrian {i}: log-likelihoods")
+        np.testing.assert_allclose(np.exp(np.asarray(log_post[i])), want_post, atol=2e-5, err_msg=f"pedestrian {i}: posterior")
+        merged = want_post @ want_x
+        spread = want_x - merged
+        np.testing.assert_allclose(np.asarray(x_m[i]), merged, atol=2e-5, err_msg=f"pedestrian {i}: merged state")
+        np.testing.assert_allclose(np.asarray(P_m[i]), want_P + (want_post[:, None] * spread).T @ spread, atol=2e-5,
+                                   err_msg=f"pedestrian {i}: merged covariance")
