@@ -171,7 +171,12 @@ def _to_go(p, goal, nav):
     from sfmnn.world.navigation import next_waypoint
 
     target = next_waypoint(nav[0], p, nav[1]).astype(p.dtype)
-    return target, jnp.sqrt(jnp.sum((target - p) ** 2, -1)) + jnp.sqrt(jnp.sum((goal - target) ** 2, -1))
+    return target, _via(p, target, goal)
+
+
+def _via(p, target, goal):
+    """The distance (...) m from p (..., 2) to goal (2,) by way of target (..., 2): |target - p| + |goal - target|."""
+    return jnp.sqrt(jnp.sum((target - p) ** 2, -1)) + jnp.sqrt(jnp.sum((goal - target) ** 2, -1))
 
 
 def _rollout(controls, state, goal, nav, robot: Robot, steps: int):
@@ -186,14 +191,15 @@ def _rollout(controls, state, goal, nav, robot: Robot, steps: int):
     start = (jnp.broadcast_to(p0, (c, 2)), jnp.broadcast_to(v0, (c, 2)), jnp.broadcast_to(h0, (c,)))
     carry = (*start, jnp.broadcast_to(goal, (c, 2)).astype(start[0].dtype))
 
+    def still_to_go(p, target):  # m, by way of the held waypoint; straight to the goal without walls
+        return _via(p, target, goal) if nav is not None else jnp.sqrt(jnp.sum((goal - p) ** 2, -1))
+
     def step(carry, xs):
         k, u = xs
-        p, v, h, target = carry
-        if nav is None:
-            target, dist = _to_go(p, goal, nav)
-        else:
+        p, v, h, target = carry  # target: the goal itself without walls
+        if nav is not None:
             target = jax.lax.cond(k % every == 0, lambda: _to_go(p, goal, nav)[0], lambda: target)
-            dist = jnp.sqrt(jnp.sum((target - p) ** 2, -1)) + jnp.sqrt(jnp.sum((goal - target) ** 2, -1))
+        dist = still_to_go(p, target)
         to_target = target - p
         base = jnp.arctan2(to_target[:, 1], to_target[:, 0])
         want_h = base + u[:, 0]
@@ -214,11 +220,7 @@ def _rollout(controls, state, goal, nav, robot: Robot, steps: int):
                          0.0, robot.max_speed)
             v = s[:, None] * jnp.stack([jnp.cos(h), jnp.sin(h)], -1)
         p = p + v * STEP_S
-        if nav is None:
-            togo = jnp.sqrt(jnp.sum((goal - p) ** 2, -1))
-        else:  # by way of the held waypoint
-            togo = jnp.sqrt(jnp.sum((target - p) ** 2, -1)) + jnp.sqrt(jnp.sum((goal - target) ** 2, -1))
-        return (p, v, h, target), (p, v, h, togo)
+        return (p, v, h, target), (p, v, h, still_to_go(p, target))
 
     _, (ps, vs, hs, togo) = jax.lax.scan(step, carry, (jnp.arange(steps), jnp.swapaxes(controls, 0, 1)))
     return tuple(jnp.swapaxes(a, 0, 1) for a in (ps, vs, hs, togo))
