@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from predict import machine  # noqa: E402
 
 from sfmnn.data.simulate import SimConfig, simulate  # noqa: E402
-from sfmnn.predict.dynamics_kernel import rollout_paths  # noqa: E402
+from sfmnn.predict.dynamics_kernel import compiled_rollout_paths  # noqa: E402
 from sfmnn.predict.predictor import Predictor  # noqa: E402
 from sfmnn.world.scenes import make_scene  # noqa: E402
 
@@ -62,7 +62,7 @@ def scene_scores(name: str, runs: int, net1: Predictor, net2: Predictor) -> dict
         window[0] = hist.window[0]
         off = np.zeros((8, 2), np.float32)
         off[0] = hist.origin[0] - o
-        rel = np.asarray(rollout_paths(net2.spec, net2._params, window, None, off, nav, None, net2._scale, net2._dt, H, 1))
+        rel = np.asarray(compiled_rollout_paths(net2.spec, net2._params, window, None, off, nav, None, net2._scale, net2._dt, H, 1))
         scores["Net2 along its motion"].append(ade(rel[:, :, 0] + hist.origin[0]))
     return {k: {"ade_m": float(np.mean(v)), "n": len(v)} for k, v in scores.items()}
 

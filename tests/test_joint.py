@@ -46,7 +46,7 @@ def test_the_compiled_joint_rollout_equals_the_reference(case):
     inter_k = Interaction(law, jnp.asarray(w[:, -1]), jnp.asarray(moves), neighbours, robot, robot_law)
     scale, dt = jnp.float32(1.0), jnp.float32(DT)
     if kind == "net1":
-        got = kernel.rollout_paths(spec, params, rel, None, None, None, None, scale, dt, STEPS, 1, inter_k)
+        got = kernel.compiled_rollout_paths(spec, params, rel, None, None, None, None, scale, dt, STEPS, 1, inter_k)
         inter_r = inter_k._replace(offset=jnp.zeros((n, 2)))
         v0 = (w[:, -1] - w[:, -2]) / DT
         heading = initial_heading(jnp.asarray(w))
@@ -54,7 +54,7 @@ def test_the_compiled_joint_rollout_equals_the_reference(case):
     else:  # two goals each: every (pedestrian, goal) column meets the robot alone
         goal = np.array([[4.0, 1.0], [-3.0, 0.5]], np.float32)
         rel_goal = np.broadcast_to(goal, (n, 2, 2)) - w[:, -1:]
-        got = kernel.rollout_paths(spec, params, rel, jnp.asarray(rel_goal), None, None, None, scale, dt, STEPS, 2, inter_k)
+        got = kernel.compiled_rollout_paths(spec, params, rel, jnp.asarray(rel_goal), None, None, None, scale, dt, STEPS, 2, inter_k)
         nav = build_navigator(np.zeros((0, 2, 2)))
         ww = np.repeat(w, 2, axis=0)  # pedestrian-major, then goal
         plan = plan_goal(nav, jnp.asarray(np.tile(goal, (n, 1))))

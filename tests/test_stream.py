@@ -140,7 +140,7 @@ def test_the_stream_is_predict_on_the_same_samples(net1):
     assert pred.ids == (1, 2, 3)
     assert pred.t0 == frames[-1].stamp
     np.testing.assert_allclose(pred.positions, direct.positions, atol=1e-6)
-    np.testing.assert_allclose(pred.covariance, direct.covariance, atol=1e-9)
+    np.testing.assert_allclose(pred.covariance, direct.covariance, rtol=1e-5, atol=1e-9)  # computed in float32
 
 
 def test_rows_follow_first_appearance_and_forgotten_tracks_leave(net1):

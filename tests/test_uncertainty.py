@@ -181,9 +181,9 @@ def test_a_pedestrian_last_seen_before_t0_has_its_own_covariance_one_step_furthe
     both = predictor.predict(walkers, dt=0.1)
     alone = predictor.predict(walkers[1:, :-1], dt=0.1)
     assert both.t0 == pytest.approx(alone.t0 + 0.1)
-    np.testing.assert_allclose(both.covariance[1, :-1], alone.covariance[0, 1:], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(both.covariance[1, :-1], alone.covariance[0, 1:], rtol=1e-5, atol=1e-12)  # float32, as computed
     assert np.abs(both.covariance[1] - alone.covariance[0]).max() > 0.05  # not the same step: the lag counts
-    np.testing.assert_allclose(both.covariance[0], predictor.predict(walkers[:1], dt=0.1).covariance[0], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(both.covariance[0], predictor.predict(walkers[:1], dt=0.1).covariance[0], rtol=1e-5, atol=1e-12)
 
 
 def test_predictor_gives_a_covariance_per_position_and_per_goal():

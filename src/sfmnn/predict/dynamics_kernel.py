@@ -91,7 +91,6 @@ def wall_push(spec: NetSpec, params, p, walls, frame=None):
     return from_frame(frame, along * params["w_fs"][0], across * params["w_fs"][1])
 
 
-@partial(jax.jit, static_argnames=("spec", "steps", "modes"), compiler_options=COMPILER_OPTIONS)
 def rollout_paths(spec: NetSpec, params, window, goal, off, nav, plan, accel_scale, dt, steps: int, modes: int,
                   inter: Interaction | None = None):
     """Positions (steps, 2, B * modes) (pedestrian-major, then mode) relative to each window's
@@ -157,6 +156,10 @@ def rollout_paths(spec: NetSpec, params, window, goal, off, nav, plan, accel_sca
 
     _, path = jax.lax.scan(step, (X, Y, D, vx, vy), robot, length=steps, unroll=_unroll(steps))
     return path
+
+
+compiled_rollout_paths = partial(jax.jit, static_argnames=("spec", "steps", "modes"), compiler_options=COMPILER_OPTIONS)(rollout_paths)
+"""`rollout_paths` as a compiled call of its own (inside another compiled call, use `rollout_paths`)."""
 
 
 def _unroll(steps: int) -> int:

@@ -78,11 +78,12 @@ from sfmnn.learn.modes import KIND as MODES_KIND
 from sfmnn.learn.modes import ModeModel, load_modes
 from sfmnn.learn.social import load_social
 from sfmnn.predict.dynamics import Interaction
-from sfmnn.predict.dynamics_kernel import rollout_paths
+from sfmnn.predict.dynamics_kernel import compiled_rollout_paths
 from sfmnn.predict.goals import GoalConfig
 from sfmnn.predict.goals_kernel import filter_consts, gpb1
 from sfmnn.predict.histories import STATUS, STILL_, PreparedHistories, prepare
 from sfmnn.predict.mode_prediction import MODE_OBS, MODE_OBS_DT, predict_modes
+from sfmnn.predict.path_prediction import predict_path
 from sfmnn.predict.prediction import Prediction
 from sfmnn.predict.readout import STATUS_NAMES, path_covariance, positions_at
 from sfmnn.predict.site import Destinations, Site
@@ -327,6 +328,8 @@ class Predictor:
             inter = self._interaction(hist, b, joint, robot_path, float(robot_radius), times_out, steps + lag_steps)
         if self.kind == "modes":
             return predict_modes(self, hist, b, steps + lag_steps, H, step, every, times_out, inter, extra)
+        if g is None and dest is None:  # the one guess: rollout, read-out and covariance in one compiled call
+            return predict_path(self, hist, b, steps + lag_steps, H, step, every, times_out, inter, extra, _in_halves)
         scene, goal = (None, None) if g is None else self._frame(hist, g, walls, b)
         launched = self._launch(hist, goal, scene, b, steps + lag_steps, inter)
         mu = None if g is None else self._goal_probabilities(hist, goal, b, scene)
@@ -336,9 +339,6 @@ class Predictor:
         noise = self.motion_noise  # as it is now: the covariances are computed when first read
         if dest is not None:
             return predict_site(self, hist, dest, flat, b, steps + lag_steps, H, step, every, times_out, inter, extra)
-        if g is None:
-            return Prediction(flat.transpose(2, 0, 1), times_out, hist.t0, status, motion_noise=noise,
-                              uncertainty=lambda: (path_covariance(flat, hist, times_out, noise), None, None), **extra)
         probs = np.array(_result(mu), dtype=np.float64).T[:n]
         uniform = (hist.status >= STILL_) | ~np.isfinite(probs).all(axis=1)
         probs[uniform] = 1.0 / m
@@ -469,16 +469,16 @@ class Predictor:
         window = self._padded_window(hist, b)
         if scene is None and inter is not None:
             k = 1 if goal is None else goal.shape[1]
-            return rollout_paths(self.spec, self._params, window, goal, None, None, None, self._scale, self._dt, steps, k, inter)
+            return compiled_rollout_paths(self.spec, self._params, window, goal, None, None, None, self._scale, self._dt, steps, k, inter)
         if scene is None:  # open space: every pedestrian's columns are independent, halves may run side by side
             k = 1 if goal is None else goal.shape[1]
-            return _halves(lambda sl: rollout_paths(self.spec, self._params, window[sl], None if goal is None else goal[sl],
-                                                    None, None, None, self._scale, self._dt, steps, k), b, axis=2)
+            return _halves(lambda sl: compiled_rollout_paths(self.spec, self._params, window[sl], None if goal is None else goal[sl],
+                                                    None, None, None, self._scale, self._dt, steps, k), b)
         k = goal.shape[1]
         o, nav, plan = scene
         off = np.zeros((b, 2), np.float32)
         off[:n] = hist.origin - o
-        return rollout_paths(self.spec, self._params, window, goal, off, nav, plan, self._scale, self._dt, steps, k, inter)
+        return compiled_rollout_paths(self.spec, self._params, window, goal, off, nav, plan, self._scale, self._dt, steps, k, inter)
 
     def _check_interaction(self, joint, robot, robot_radius, H: int) -> np.ndarray | None:
         """The robot's path (H, 2) float64 m (None: no robot), after checking joint, robot and
@@ -565,7 +565,7 @@ class Predictor:
         filtered = cfg.window == "filtered"
         if scene is None:
             return _halves(lambda sl: gpb1(self.spec, filtered, warm_linear, self._params, self._scale, obs[:, :, sl], goal[sl],
-                                           None, None, consts), b, axis=1)
+                                           None, None, consts), b)
         return gpb1(self.spec, filtered, warm_linear, self._params, self._scale, obs, None, nav, plan, consts)
 
     def _plan(self, walls: np.ndarray, g: np.ndarray, b: int):
@@ -606,16 +606,17 @@ def _robot_track(path: np.ndarray, times: np.ndarray, at: np.ndarray) -> np.ndar
     return np.concatenate([pos, slope[seg]], axis=-1).transpose(0, 2, 1).astype(np.float32)
 
 
-def _halves(compute, b: int, axis: int):
+def _halves(compute, b: int):
     """compute(slice) for the whole padded batch of b pedestrians, or, for b >= SPLIT on a machine with
     two cores or more, for its two halves at once on the worker threads (XLA runs each call on one
-    core; columns are per pedestrian, so the halves' answers, joined along `axis`, are the whole's).
-    Returns a jax array (maybe still computing) or a `_Joined`; `_result` gives the numpy answer."""
+    core; columns are per pedestrian, the last axis of every answer, so the halves' answers, joined
+    along it, are the whole's). compute gives an array or a tuple of arrays. Returns it (maybe still
+    computing) or a `_Joined`; `_result` gives the numpy answer."""
     if b < SPLIT or (os.cpu_count() or 1) < 2:
         return compute(slice(None))
     pool = _pool()  # halves, not smaller pieces: quarters of 1024 were slower on 2 cores (docs/benchmarks.md)
     h = b // 2
-    return _Joined([pool.submit(lambda sl: np.asarray(compute(sl)), sl) for sl in (slice(0, h), slice(h, b))], axis)
+    return _Joined([pool.submit(lambda sl: _numpy(compute(sl)), sl) for sl in (slice(0, h), slice(h, b))])
 
 
 @dataclass(frozen=True)
@@ -623,14 +624,27 @@ class _Joined:
     """The halves of `_halves`, still computing on the worker threads."""
 
     parts: list
-    axis: int
 
 
-def _result(x) -> np.ndarray:
-    """The numpy value of a compiled call's answer (waits for it): a jax array or a `_Joined`."""
-    if isinstance(x, _Joined):
-        return np.concatenate([f.result() for f in x.parts], axis=x.axis)
-    return np.asarray(x)
+def _numpy(x):
+    """A compiled call's answer (an array or a tuple of arrays) as numpy (waits for it)."""
+    return tuple(np.asarray(a) for a in x) if isinstance(x, tuple) else np.asarray(x)
+
+
+def _result(x):
+    """The numpy value of a compiled call's answer (waits for it): an array, a tuple of arrays or a
+    `_Joined` of either (its halves joined along the last axis)."""
+    if not isinstance(x, _Joined):
+        return _numpy(x)
+    parts = [f.result() for f in x.parts]
+    if isinstance(parts[0], tuple):
+        return tuple(np.concatenate(p, axis=-1) for p in zip(*parts))
+    return np.concatenate(parts, axis=-1)
+
+
+def _in_halves(compute, b: int):
+    """`_halves`' numpy answer (waits for it)."""
+    return _result(_halves(compute, b))
 
 
 @functools.cache

@@ -37,13 +37,19 @@ def read_out(rel, lag, dt: float, step: float, H: int, xp=np):
     the positions at dt .. S dt after each column's last sample; lag (C,) s). xp: numpy (float64), or
     jax.numpy inside a compiled call (in rel's float32)."""
     s, _, c = rel.shape
-    full = xp.concatenate([xp.zeros((1, 2, c), rel.dtype), rel]).astype(np.float64 if xp is np else rel.dtype)  # (S + 1, 2, C)
-    u = xp.clip((lag[None] + step * xp.arange(1, H + 1)[:, None]) / dt, 0.0, s)  # (H, C)
-    left = xp.minimum(xp.floor(u + 1e-9).astype(int), s - 1)
-    w = xp.clip(u - left, 0.0, 1.0)[:, None]
-    cols = xp.arange(c)[None, None]
-    a = full[left[:, None], xp.arange(2)[None, :, None], cols]
-    b = full[left[:, None] + 1, xp.arange(2)[None, :, None], cols]
+    dtype = np.float64 if xp is np else rel.dtype
+    clock = xp.broadcast_to((dt * xp.arange(s + 1)).astype(dtype)[:, None, None], (s + 1, 1, c))
+    full = xp.concatenate([xp.concatenate([xp.zeros((1, 2, c), rel.dtype), rel]).astype(dtype), clock], axis=1)  # (S + 1, 3, C): x, y, t
+    # rows k and k + 1 side by side, gathered with one index, and the weight from the gathered row's own
+    # time: in a compiled call XLA may evaluate an index once per use (an FMA in one, not in another), and
+    # a weight and rows from different indices moved a path a whole step when the time fell within an ulp
+    # of a step (a 0.06 m jump, tests/test_path_chain.py); from one index they interpolate the same line
+    pairs = xp.stack([full[:-1], full[1:]], axis=1)  # (S, 2, 3, C)
+    t = xp.clip(lag[None] + step * xp.arange(1, H + 1)[:, None], 0.0, s * dt)  # (H, C) s after each one's last sample
+    left = xp.minimum(xp.floor(t / dt + 1e-9).astype(int), s - 1)
+    ends = pairs[left[:, None, None], xp.arange(2)[None, :, None, None], xp.arange(3)[None, None, :, None], xp.arange(c)[None, None, None]]
+    a, b = ends[:, 0, :2], ends[:, 1, :2]  # (H, 2, C)
+    w = ((t - ends[:, 0, 2]) / dt)[:, None]  # in [0, 1] but for an ulp
     return a + w * (b - a)
 
 
