@@ -232,3 +232,27 @@ def test_nan_at_an_unscored_step_is_ignored_even_where_another_window_scores_tha
     mask = np.array([[True, False], [True, True]])
     assert metrics.ade(predicted, truth, mask).tolist() == [1.0, 1.0]
     assert metrics.best_of_k(predicted[:, None], truth, mask)[0].tolist() == [1.0, 1.0]
+
+
+def test_float32_inputs_are_scored_in_float64():
+    """Numbers given in float32 are taken at their exact value, in float64: a mean of float32 errors is
+    the float64 mean; 0.5 + 17 * 2**-24 (exact in float32) makes a row sum 1 + 1.013e-6, refused, though
+    float32 would round that sum to 1 + 9.5e-7; a top-1 probability float32(0.7) = 0.69999998808 is
+    below 0.7 and falls in bin 6 of ten (float32 would round 10 x it to 7.0)."""
+    errors = np.array([0.1, 0.2], np.float32)
+    assert metrics.scene_mean(errors) == (float(errors[0]) + float(errors[1])) / 2
+    predicted, _, truth, mask = _three_windows()
+    near = np.array([[0.5, 0.5 + 17 * 2.0**-24]] * 3, np.float32)
+    with pytest.raises(InputError, match="sum to 1"):
+        metrics.probability_weighted(predicted, near, truth, mask)
+    with pytest.raises(InputError, match="sum to 1"):
+        metrics.mode_scores(predicted, near, truth, mask)
+    table = metrics.top1_reliability(predicted[:1], np.array([[0.3, 0.7]], np.float32), truth[:1], mask[:1])
+    assert table["count"].tolist() == [0, 0, 0, 0, 0, 0, 1, 0, 0, 0]
+
+
+def test_a_non_finite_scored_value_is_refused_in_one_line():
+    with pytest.raises(InputError, match="^predicted and truth must be finite at every scored step$"):
+        metrics.ade(_along_x([1, 2, 3, np.inf])[None], TRUTH)
+    with pytest.raises(InputError, match="^predicted and truth must be finite at every scored step$"):
+        metrics.best_of_k(MODES, np.full((1, 4, 2), np.nan))
