@@ -70,6 +70,7 @@ def test_the_rows_of_a_file_sorted_by_frame_then_pedestrian(tmp_path):
     assert empty.frame.shape == empty.ped.shape == (0,) and empty.position.shape == (0, 2)
     (scene,) = read_ndjson(tmp_path / "e.ndjson")  # a scene whose primary has no row: no frames, the primary alone
     assert scene.frames.tolist() == [] and scene.pedestrians.tolist() == [1] and scene.positions.shape == (0, 1, 2)
+    assert scene.frames.dtype == np.int64
 
 
 def test_whole_numbers_written_as_floats_and_coordinates_written_as_integers_are_read_as_such(tmp_path):
@@ -109,6 +110,11 @@ SCENE = '{"scene": {"id": 0, "p": 1, "s": 0, "e": 9}}'
     ('{"scene": {"id": 0, "p": 1, "s": 0, "e": 9, "fps": "fast"}}', "fps must be a finite number, got 'fast'"),
     ('{"scene": {"id": 0, "p": 1, "s": 0, "e": 9, "fps": true}}', "fps must be a finite number, got True"),
     ("{not json", "not JSON"),
+    (_track(2**53 + 1, 1, 0, 0), "frame f is too large (beyond 2**53), got 9007199254740993"),
+    ('{"scene": {"id": -9007199254740993, "p": 1, "s": 0, "e": 9}}', "id is too large (beyond 2**53), got -9007199254740993"),
+    (_track(1, 2**63, 0, 0), "pedestrian p is too large (beyond 2**53), got 9223372036854775808"),
+    ('{"track": {"f": 1, "p": 1, "x": 1e400, "y": 0}}', "x must be a finite number, got inf"),
+    (_track(1, 1, 0, 10**400), f"y must be a finite number, got {str(10**400)[:60]}..."),
 ])
 def test_every_refusal_names_the_file_the_line_and_what(tmp_path, line, message):
     """The bad line is the third (after a good scene and a blank line: blank lines still count)."""
@@ -129,6 +135,9 @@ def test_files_that_cannot_be_read_or_name_no_scene(tmp_path):
         read_ndjson_rows(tracks)
     (scene,) = read_ndjson(_lines(tmp_path / "one.ndjson", ['{"scene": {"id": 0, "p": 1, "s": 4, "e": 4}}', _track(4, 1, 1, 2)]))
     assert scene.frames.tolist() == [4]  # a scene of one frame (e = s) is allowed
+    (scene,) = read_ndjson(_lines(tmp_path / "far.ndjson", [json.dumps({"scene": {"id": 0, "p": -2**53, "s": 2**53 - 1, "e": 2**53}}),
+                                                            _track(2**53, -2**53, 1, 2)]))
+    assert scene.frames.tolist() == [2**53] and scene.pedestrians.tolist() == [-2**53]  # 2**53 itself is allowed
 
 
 def test_a_folder_s_files_are_named_by_their_path_inside_it(tmp_path):
@@ -170,14 +179,14 @@ def _benchmark_file(path, rows):
 
 
 def test_a_converted_split_keeps_its_files_apart_and_names_every_full_window(tmp_path):
-    """UCY's test split as two files with the same pedestrian ids and frames: the second file's ids move
+    """UCY's train split as two files with the same pedestrian ids and frames: the second file's ids move
     by 1 000 000 and its frames by 100 000 000. Pedestrian 1 of the first file on 21 rows has two full
     windows (8 observed + 12 future steps of 10 frame ids), of the second on 20 rows one; pedestrian 2 on
     10 rows none, its rows still tracks. Each scene: from its first observed to its last future frame."""
     walk = [(10 * i + 100, 1, 0.4 * i + 2.0, -1.0) for i in range(21)]
-    _benchmark_file(tmp_path / "univ" / "test" / "students001.txt", walk + [(10 * i + 100, 2, 5.0, 0.3 * i) for i in range(10)])
-    _benchmark_file(tmp_path / "univ" / "test" / "students003.txt", [(f, p, x + 1.0, y) for f, p, x, y in walk[:20]])
-    path = eth_ucy_to_ndjson(tmp_path, "univ", "test", tmp_path / "u.ndjson")
+    _benchmark_file(tmp_path / "univ" / "train" / "students001.txt", walk + [(10 * i + 100, 2, 5.0, 0.3 * i) for i in range(10)])
+    _benchmark_file(tmp_path / "univ" / "train" / "students003.txt", [(f, p, x + 1.0, y) for f, p, x, y in walk[:20]])
+    path = eth_ucy_to_ndjson(tmp_path, "univ", "train", tmp_path / "u.ndjson")
     lines = [json.loads(line) for line in path.read_text().splitlines()]
     assert [row["scene"] for row in lines[:3]] == [
         {"id": 0, "p": 1, "s": 100, "e": 290, "fps": 2.5}, {"id": 1, "p": 1, "s": 110, "e": 300, "fps": 2.5},

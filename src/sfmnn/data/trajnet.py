@@ -7,22 +7,22 @@ A scene is its primary pedestrian p from frame s to frame e (inclusive, frame id
 numbering). As trajnetplusplustools' Reader does it: the scene's frames are the primary's frames in
 [s, e]; its pedestrians are everyone with a row in one of those frames, the primary first, the others
 in the order their rows first appear; positions (T, P, 2) m with NaN where a pedestrian has no row.
-Checked on reading: every line is JSON with a scene or a track of the right fields and types; errors
-name the file and line.
+Checked on reading: every line is JSON with a scene or a track of the right fields and types (frames
+and ids whole numbers of at most 2**53 in size, coordinates finite); errors name the file and line.
 """
 
 from __future__ import annotations
 
 import json
-import math
+import sys
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from sfmnn.data.eth_ucy import Rows
-from sfmnn.errors import InputError
+from sfmnn.data.eth_ucy import MAX_ID, Rows
+from sfmnn.errors import InputError, clip
 from sfmnn.files import atomic_write
 
 
@@ -42,9 +42,13 @@ class TrajnetScene:
 
 
 def _number(value, what: str, where: str, whole: bool = False):
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    """value as an int (whole: a frame or id, at most 2**53 in size as in the benchmark files) or a finite float."""
+    # abs(...) <= max, not math.isfinite: JSON's integers have no bound, and one beyond float's range is refused, not raised on
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and abs(value) <= sys.float_info.max
     if not ok or (whole and value != int(value)):
-        raise InputError(f"{where}: {what} must be a {'whole number' if whole else 'finite number'}, got {value!r}")
+        raise InputError(f"{where}: {what} must be a {'whole number' if whole else 'finite number'}, got {clip(repr(value))}")
+    if whole and abs(value) > MAX_ID:
+        raise InputError(f"{where}: {what} is too large (beyond 2**53), got {clip(repr(value))}")
     return int(value) if whole else float(value)
 
 
