@@ -214,3 +214,79 @@ def test_real_obsmat_facts():
     np.testing.assert_allclose(eth.position.max(axis=0), [13.87, 13.29], atol=0.005)
     hotel = eth_ucy.read_obsmat(DATA / "raw_obsmat" / "seq_hotel" / "obsmat.txt")
     assert len(eth_ucy.split_tracks(hotel)) == len(np.unique(hotel.ped)) == 390
+
+
+def test_each_refusal_s_problem_in_full(tmp_path):
+    """The problem each refusal names, word for word (a changed message would slip past a search for a
+    word in it), and the ids at the 2**53 bound: 2**53 itself is read, 2**53 + 2 (the next float) is not."""
+    problems = {"bad_nan.txt": "non-finite value (NaN or inf)", "empty.txt": "no data rows (empty file)",
+                "bad_fraction.txt": "frame id is not a whole number", "bad_duplicate.txt": "duplicate (frame, ped) pair, first on line 2"}
+    for name, problem in problems.items():
+        with pytest.raises(DataFileError) as caught:
+            eth_ucy.read_benchmark(FIXTURES / name)
+        assert caught.value.problem == problem
+    far = tmp_path / "far.txt"
+    far.write_text(f"0 {2**53} 1.0 2.0\n{-2**53} 3 1.0 2.0\n")
+    rows = eth_ucy.read_benchmark(far)
+    assert rows.frame.tolist() == [0, -2**53] and rows.ped.tolist() == [2**53, 3]
+    assert rows.frame.dtype == rows.ped.dtype == np.int64 and rows.position.dtype == np.float64
+    for line, problem in ((f"10 {2**53 + 2} 1.0 2.0", "ped id is too large (beyond 2**53)"),
+                          (f"{-2**53 - 2} 1 1.0 2.0", "frame id is too large (beyond 2**53)"), ("10 1.5 1.0 2.0", "ped id is not a whole number")):
+        far.write_text(f"0 1 1.0 2.0\n{line}\n")
+        with pytest.raises(DataFileError) as caught:
+            eth_ucy.read_benchmark(far)
+        assert (caught.value.problem, caught.value.line) == (problem, 2)
+    with pytest.raises(DataFileError) as caught:
+        eth_ucy.scene_files(tmp_path, "hotel", "val")
+    assert caught.value.problem == "folder not found (expected layout <data_dir>/<scene>/<split>/*.txt)"
+    (tmp_path / "hotel" / "val").mkdir(parents=True)
+    with pytest.raises(DataFileError) as caught:
+        eth_ucy.scene_files(tmp_path, "hotel", "val")
+    assert caught.value.problem == "no *.txt files in folder" and caught.value.path == str(tmp_path / "hotel" / "val")
+
+
+def test_a_frame_step_of_one_and_windows_of_no_track():
+    rows = eth_ucy.Rows(Path("one.txt"), np.array([3, 1, 2, 5]), np.array([4, 4, 4, 4]), np.zeros((4, 2)))
+    assert [t.frame.tolist() for t in eth_ucy.split_tracks(rows, frame_step=1)] == [[1, 2, 3], [5]]
+    for tracks in ([], [_line_track(9)]):  # no track, or none long enough: empty arrays of the usual kinds
+        w = eth_ucy.benchmark_windows(tracks, "sgan")
+        assert (w.observed.shape, w.future.shape, w.mask.shape, w.source.shape, w.ped.shape, w.frame.shape) == (
+            (0, 8, 2), (0, 12, 2), (0, 12), (0,), (0,), (0,))
+        assert (w.mask.dtype, w.source.dtype.kind, w.ped.dtype, w.frame.dtype) == (bool, "U", np.int64, np.int64)
+    w = eth_ucy.benchmark_windows([_line_track(20)], "sgan")
+    assert w.ped.dtype == w.frame.dtype == np.int64 and w.frame.tolist() == [170]
+
+
+def test_pooled_files_hold_each_name_once_and_the_scene_windows_their_protocol(tmp_path):
+    """A file in several scene folders (as a recording sits in the four folds that train on it) is pooled
+    once, by name, sorted; scene and pooled windows pass the protocol on (a 15-row track: 0 sgan windows,
+    6 schoeller ones) and default to the test and train splits with the schoeller protocol."""
+    track = "".join(f"{10 * i}\t1\t{0.4 * i}\t0.0\n" for i in range(15))
+    for scene in eth_ucy.SCENES:
+        for split in ("train", "test"):
+            (tmp_path / scene / split).mkdir(parents=True)
+            (tmp_path / scene / split / "common.txt").write_text(track)
+    (tmp_path / "eth" / "train" / "b_own.txt").write_text(track)
+    files = eth_ucy.pooled_files(tmp_path)
+    assert [(p.parent.name, p.name) for p in files] == [("train", "b_own.txt"), ("train", "common.txt")]
+    assert [p.name for p in eth_ucy.pooled_files(tmp_path, "test")] == ["common.txt"]
+    assert len(eth_ucy.pooled_windows(tmp_path)) == 12 and len(eth_ucy.pooled_windows(tmp_path, "train", "sgan")) == 0
+    assert len(eth_ucy.pooled_windows(tmp_path, "test")) == 6
+    assert len(eth_ucy.scene_windows(tmp_path, "eth")) == 6 and len(eth_ucy.scene_windows(tmp_path, "eth", "train")) == 12
+    assert len(eth_ucy.scene_windows(tmp_path, "eth", "train", "sgan")) == 0
+
+
+def test_resample_at_its_edges():
+    """3 samples 0.3 s apart hold 7 at 0.1 s (2 x 0.3 / 0.1 is 5.999... in floats); one output sample is the
+    last observation; two samples are enough; dt_out 0 is refused."""
+    observed = np.array([[[0.0, 0.0], [3.0, 0.0], [3.0, 6.0]]])
+    fine = eth_ucy.resample(observed, 0.3, 0.1)
+    np.testing.assert_allclose(fine[0], [[0, 0], [1, 0], [2, 0], [3, 0], [3, 2], [3, 4], [3, 6]], atol=1e-12)
+    assert eth_ucy.resample(observed, 0.3, 0.1, n_out=1).tolist() == [[[3.0, 6.0]]]
+    np.testing.assert_allclose(eth_ucy.resample(observed[:, 1:], 1.0, 0.5)[0], [[3, 0], [3, 3], [3, 6]])
+    with pytest.raises(InputError, match=r"^dt_in and dt_out must be positive, got 0.3, 0.0$"):
+        eth_ucy.resample(observed, 0.3, 0.0)
+    with pytest.raises(InputError, match=r"^n_out must be in \[1, 7\] to stay inside the observed span, got 0$"):
+        eth_ucy.resample(observed, 0.3, 0.1, n_out=0)
+    with pytest.raises(InputError, match=r"^positions must have shape \(N, T>=2, 2\), got \(1, 3, 3\)$"):
+        eth_ucy.resample(np.zeros((1, 3, 3)), 0.3, 0.1)
