@@ -236,6 +236,14 @@ def test_each_refusal_s_problem_in_full(tmp_path):
         with pytest.raises(DataFileError) as caught:
             eth_ucy.read_benchmark(far)
         assert (caught.value.problem, caught.value.line) == (problem, 2)
+    far.write_text("0 1 1.0 2.0\n  10 1 abc 2.0 \t\n" + " ".join(["1"] * 3 + ["x" * 100]) + "\n")
+    with pytest.raises(DataFileError) as caught:  # the line echoed without its surrounding blanks
+        eth_ucy.read_benchmark(far)
+    assert (caught.value.problem, caught.value.line) == ("non-numeric value in '10 1 abc 2.0'", 2)
+    far.write_text("1 1 1 " + "x" * 100 + "\n")
+    with pytest.raises(DataFileError) as caught:  # and cut to 60 characters
+        eth_ucy.read_benchmark(far)
+    assert caught.value.problem == f"non-numeric value in '1 1 1 {'x' * 54}...'"
     with pytest.raises(DataFileError) as caught:
         eth_ucy.scene_files(tmp_path, "hotel", "val")
     assert caught.value.problem == "folder not found (expected layout <data_dir>/<scene>/<split>/*.txt)"
@@ -282,6 +290,7 @@ def test_resample_at_its_edges():
     observed = np.array([[[0.0, 0.0], [3.0, 0.0], [3.0, 6.0]]])
     fine = eth_ucy.resample(observed, 0.3, 0.1)
     np.testing.assert_allclose(fine[0], [[0, 0], [1, 0], [2, 0], [3, 0], [3, 2], [3, 4], [3, 6]], atol=1e-12)
+    assert fine[0, 0].tolist() == [0.0, 0.0] and fine[0, -1].tolist() == [3.0, 6.0]  # exactly the first and last samples
     assert eth_ucy.resample(observed, 0.3, 0.1, n_out=1).tolist() == [[[3.0, 6.0]]]
     np.testing.assert_allclose(eth_ucy.resample(observed[:, 1:], 1.0, 0.5)[0], [[3, 0], [3, 3], [3, 6]])
     with pytest.raises(InputError, match=r"^dt_in and dt_out must be positive, got 0.3, 0.0$"):
