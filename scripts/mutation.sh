@@ -25,6 +25,7 @@ tests_for() {
     src/sfmnn/learn/gpb1.py) echo tests/test_gpb1.py ;;
     # without test_evaluate_trajnet_command: it runs three learned models (25 s a mutant) and checks nothing of the reader the others miss
     src/sfmnn/data/trajnet.py) echo tests/test_trajnet_files.py tests/test_trajnet.py --deselect tests/test_trajnet.py::test_evaluate_trajnet_command ;;
+    src/sfmnn/data/eth_ucy.py) echo tests/test_eth_ucy.py ;;
     src/sfmnn/world/physics.py) echo tests/test_physics.py ;;
     src/sfmnn/world/social.py) echo tests/test_social.py ;;
     *) return 1 ;;
