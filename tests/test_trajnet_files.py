@@ -4,6 +4,7 @@ split converted with its per-file offsets. No ../shared/data: everything is buil
 
 import json
 import re
+import sys
 
 import numpy as np
 import pytest
@@ -68,6 +69,7 @@ def test_the_rows_of_a_file_sorted_by_frame_then_pedestrian(tmp_path):
                                       [12, -2], [1.5, 1.5], [0.5, 0.5], [13, -2]]
     empty = read_ndjson_rows(_lines(tmp_path / "e.ndjson", [json.dumps({"scene": {"id": 0, "p": 1, "s": 0, "e": 3}})]))
     assert empty.frame.shape == empty.ped.shape == (0,) and empty.position.shape == (0, 2)
+    assert empty.frame.dtype == empty.ped.dtype == np.int64 and empty.position.dtype == np.float64
     (scene,) = read_ndjson(tmp_path / "e.ndjson")  # a scene whose primary has no row: no frames, the primary alone
     assert scene.frames.tolist() == [] and scene.pedestrians.tolist() == [1] and scene.positions.shape == (0, 1, 2)
     assert scene.frames.dtype == np.int64
@@ -138,6 +140,10 @@ def test_files_that_cannot_be_read_or_name_no_scene(tmp_path):
     (scene,) = read_ndjson(_lines(tmp_path / "far.ndjson", [json.dumps({"scene": {"id": 0, "p": -2**53, "s": 2**53 - 1, "e": 2**53}}),
                                                             _track(2**53, -2**53, 1, 2)]))
     assert scene.frames.tolist() == [2**53] and scene.pedestrians.tolist() == [-2**53]  # 2**53 itself is allowed
+    largest = sys.float_info.max  # every finite coordinate is read, the largest too; an fps below 1 is allowed
+    (scene,) = read_ndjson(_lines(tmp_path / "big.ndjson", [json.dumps({"scene": {"id": 0, "p": 1, "s": 0, "e": 0, "fps": 0.5}}),
+                                                            _track(0, 1, largest, -largest)]))
+    assert scene.positions.tolist() == [[[largest, -largest]]] and scene.fps == 0.5
 
 
 def test_a_folder_s_files_are_named_by_their_path_inside_it(tmp_path):
@@ -211,3 +217,14 @@ def test_a_converted_pool_holds_each_file_of_the_split_once(tmp_path):
     scenes = read_ndjson(path)  # own.txt (k = 0): pedestrian 3; shared.txt (k = 1): pedestrian 7, once
     assert [(s.id, s.primary, s.start, s.end) for s in scenes] == [(0, 3, 0, 190), (1, 1_000_007, 100_000_000, 100_000_190)]
     assert len(read_ndjson_rows(path).frame) == 19 + 20 + 20
+
+
+def test_a_repeated_row_keeps_its_place_and_the_later_one_is_the_scene_s(tmp_path):
+    """Two rows of pedestrian 1 at frame 0 (x 2 then x 1): written, and read back as rows, in the order given
+    (sorted by frame and pedestrian only); the scene takes the later one."""
+    path = write_ndjson(tmp_path / "r.ndjson", [{"id": 0, "p": 1, "s": 0, "e": 0}], [(0, 1, 2.0, 0.0), (0, 0, 5.0, 5.0), (0, 1, 1.0, 0.0)])
+    assert [json.loads(line)["track"]["x"] for line in path.read_text().splitlines()[1:]] == [5.0, 2.0, 1.0]
+    rows = read_ndjson_rows(_lines(tmp_path / "f.ndjson", [SCENE, _track(0, 1, 2.0, 0.0), _track(0, 0, 5.0, 5.0), _track(0, 1, 1.0, 0.0)]))
+    assert rows.ped.tolist() == [0, 1, 1] and rows.position[:, 0].tolist() == [5.0, 2.0, 1.0]
+    (scene,) = read_ndjson(path)
+    assert scene.positions[0].tolist() == [[1.0, 0.0], [5.0, 5.0]]
