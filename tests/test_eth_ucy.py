@@ -299,3 +299,36 @@ def test_resample_at_its_edges():
         eth_ucy.resample(observed, 0.3, 0.1, n_out=0)
     with pytest.raises(InputError, match=r"^positions must have shape \(N, T>=2, 2\), got \(1, 3, 3\)$"):
         eth_ucy.resample(np.zeros((1, 3, 3)), 0.3, 0.1)
+
+
+def test_refusals_name_their_file_and_tracks_keep_their_own_names(tmp_path):
+    missing = tmp_path / "missing.txt"
+    with pytest.raises(DataFileError) as caught:
+        eth_ucy.read_benchmark(missing)
+    assert caught.value.path == str(missing) and caught.value.problem.startswith("cannot read file (FileNotFoundError: ")
+    far = tmp_path / "far.txt"
+    far.write_text(f"{2**54} 1 1.0 2.0\n")
+    with pytest.raises(DataFileError) as caught:
+        eth_ucy.read_benchmark(far)
+    assert (caught.value.path, caught.value.line) == (str(far), 1)
+    with pytest.raises(DataFileError) as caught:
+        eth_ucy.scene_files(tmp_path, "univ", "train")
+    assert caught.value.path == str(tmp_path / "univ" / "train")
+    assert eth_ucy.read_obsmat(FIXTURES / "obsmat_small.txt").path == FIXTURES / "obsmat_small.txt"
+    with pytest.raises(InputError, match=r"^frame_step must be positive, got -10$"):
+        eth_ucy.split_tracks(eth_ucy.read_benchmark(FIXTURES / "good_tab.txt"), frame_step=-10)
+    with pytest.raises(InputError, match=r"^unknown scene 'ETH'; expected one of \('eth', 'hotel', 'univ', 'zara1', 'zara2'\)$"):
+        eth_ucy.step_seconds("ETH")
+    # a track too short for any window before two that have some: each window keeps its own file and pedestrian
+    other = eth_ucy.Track("other.txt", 9, 100 + 10 * np.arange(21), np.zeros((21, 2)))
+    w = eth_ucy.benchmark_windows([_line_track(9), _line_track(20), other], "sgan")
+    assert w.source.tolist() == ["synthetic.txt", "other.txt", "other.txt"] and w.ped.tolist() == [7, 9, 9]
+    assert w.frame.tolist() == [170, 170, 180]
+
+
+def test_resample_s_first_sample_is_the_first_observation_where_floats_overshoot_it():
+    """2 samples 0.7 s apart at 0.1 s: 8 samples; the first, 7 x (0.1 / 0.7) back, lands 2e-16 before the
+    first observation in floats: it is that observation, exactly."""
+    fine = eth_ucy.resample(np.array([[[1.0, 2.0], [8.0, 2.0]]]), 0.7, 0.1)
+    assert fine.shape == (1, 8, 2) and fine[0, 0].tolist() == [1.0, 2.0]
+    np.testing.assert_allclose(fine[0, :, 0], np.arange(1.0, 9.0), rtol=1e-15)
