@@ -1,5 +1,7 @@
 """SFM forces against closed forms; switches that are off are exactly off."""
 
+import math
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -74,3 +76,60 @@ def test_semi_implicit_euler_uses_the_new_velocity():
     p, v = semi_implicit_step(jnp.zeros(2), jnp.array([1.0, 0.0]), jnp.array([0.0, 10.0]) / 2.0, 0.1)
     np.testing.assert_allclose(v, [1.0, 0.5])
     np.testing.assert_allclose(p, [0.1, 0.05])
+
+
+# Mutation testing (docs/reliability.md section 6) found these cases pinned by no test above.
+
+def test_every_wall_parameter_s_bound_is_checked():
+    for name in ("A", "r", "k1", "k2"):
+        with pytest.raises(ValueError, match=f"wall parameter {name} must be >= 0, got -0.5"):
+            WallParams(**{name: -0.5})
+        WallParams(**{name: 0.0})
+    with pytest.raises(ValueError, match="B must be > 0 m, got -1.0"):
+        WallParams(B=-1.0)
+
+
+def test_the_contact_law_in_closed_form_with_its_exponent_capped():
+    from sfmnn.world.physics import MAX_EXPONENT, contact_law
+
+    overlap = jnp.array([-0.2, 0.0, 0.05, 100.0])
+    normal, friction = contact_law(overlap, 1000.0, 0.08, 1.2e5, 2.4e5)
+    g = np.array([0.0, 0.0, 0.05, 100.0])
+    want = 1000.0 * np.exp(np.minimum(np.array([-0.2, 0.0, 0.05, 100.0]) / 0.08, MAX_EXPONENT)) + 1.2e5 * g
+    np.testing.assert_allclose(normal, want, rtol=1e-5)
+    np.testing.assert_allclose(friction, 2.4e5 * g, rtol=1e-6)
+    assert float(normal[-1]) == pytest.approx(1000.0 * math.exp(60.0) + 1.2e7, rel=1e-5)  # capped at exp(60), finite
+    normal, friction = contact_law(overlap, 0.0, 0.08, 0.0, 0.0)
+    assert not np.asarray(normal).any() and not np.asarray(friction).any()
+
+
+def test_each_body_s_own_radius_and_the_wall_friction_matrix():
+    """A wall along x below walkers of radii 0.3 and 0.4 at y = 0.25: overlaps 0.05 and 0.15; n = +y,
+    t = (-1, 0), so t t^T = [[1, 0], [0, 0]] and the matrix is (k2 g, 0, 0); on a wall along y = x it is
+    k2 g (1, 1, 1) / 2 (t = (1, 1) / sqrt 2 up to sign)."""
+    w = WallParams(A=0.0, B=0.08, r=0.3, k1=1.2e5, k2=2.4e5)
+    p, v = jnp.array([[0.0, 0.25], [3.0, 0.25]]), jnp.array([[1.0, 0.0], [-2.0, 0.0]])
+    f, (kxx, kxy, kyy) = wall_force(p, v, FLOOR, w, jnp.array([0.3, 0.4]), with_friction=True)
+    g = np.array([0.05, 0.15])
+    np.testing.assert_allclose(f[:, 1], 1.2e5 * g, rtol=1e-4)
+    np.testing.assert_allclose(f[:, 0], -2.4e5 * g * np.array([1.0, -2.0]), rtol=1e-4)  # friction against the sliding
+    np.testing.assert_allclose(kxx, 2.4e5 * g, rtol=1e-4)
+    assert not np.asarray(kxy).any() and not np.asarray(kyy).any()
+    np.testing.assert_allclose(f, wall_force(p, v, FLOOR, w, jnp.array([0.3, 0.4])), rtol=1e-6)
+    diagonal = jnp.array([[[-10.0, -10.0], [10.0, 10.0]]])
+    q = jnp.array([[1.0 - 0.1, 1.0 + 0.1]])  # 0.1 sqrt 2 = 0.141 m above the line y = x: overlap 0.159 m
+    _, (kxx, kxy, kyy) = wall_force(q, jnp.zeros((1, 2)), diagonal, w, with_friction=True)
+    k = 2.4e5 * (0.3 - 0.1 * math.sqrt(2)) / 2
+    np.testing.assert_allclose([kxx[0], kxy[0], kyy[0]], [k, k, k], rtol=1e-4)
+
+
+def test_the_friction_step_solves_the_implicit_velocity():
+    """v' = v + dt (I + dt K)^-1 a against numpy's solve, K with an off-diagonal entry; p' = p + v' dt."""
+    from sfmnn.world.physics import friction_step
+
+    p, v, a = jnp.array([[1.0, -2.0]]), jnp.array([[0.5, 0.3]]), jnp.array([[4.0, -1.5]])
+    kxx, kxy, kyy, dt = 30.0, -12.0, 50.0, 0.04
+    p1, v1 = friction_step(p, v, a, (jnp.array([kxx]), jnp.array([kxy]), jnp.array([kyy])), dt)
+    want = np.array([0.5, 0.3]) + dt * np.linalg.solve(np.eye(2) + dt * np.array([[kxx, kxy], [kxy, kyy]]), [4.0, -1.5])
+    np.testing.assert_allclose(v1[0], want, rtol=1e-5)
+    np.testing.assert_allclose(p1[0], np.array([1.0, -2.0]) + dt * want, rtol=1e-5)

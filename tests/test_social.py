@@ -197,3 +197,111 @@ def test_the_gradient_through_blocks_of_rows_is_the_gradient_over_all_rows(monke
     np.testing.assert_allclose(blocked[0], whole[0], rtol=1e-5)
     scale = float(jnp.abs(whole[1]).max())  # float32 sums of second derivatives that nearly cancel
     np.testing.assert_allclose(blocked[1], whole[1], rtol=1e-4, atol=2e-3 * scale)
+
+
+# Mutation testing (docs/reliability.md section 6) found these cases pinned by no test above.
+
+def test_a_law_s_bounds_are_checked_and_its_edges_allowed():
+    for bad in ({"V0": -0.1}, {"sigma": 0.0}, {"dt_s": -0.1}, {"phi_deg": -1.0}, {"phi_deg": 180.5}, {"c": -0.1}, {"c": 1.1}):
+        with pytest.raises(ValueError, match="anisotropic repulsion needs V0 >= 0, sigma > 0"):
+            AnisotropicRepulsion(**bad)
+    AnisotropicRepulsion(V0=0.0, dt_s=0.0, phi_deg=0.0, c=0.0)
+    AnisotropicRepulsion(phi_deg=180.0, c=1.0)
+    for bad in ({"A": -1.0}, {"B": 0.0}, {"k1": -1.0}, {"k2": -1.0}):
+        with pytest.raises(ValueError, match="body contact needs A, k1, k2 >= 0 and B > 0"):
+            BodyContact(**bad)
+    BodyContact(A=0.0, k1=0.0, k2=0.0)
+    terms = AnisotropicRepulsion(V0=1.5, sigma=0.4, dt_s=0.7, phi_deg=60.0, c=0.25).terms()
+    assert terms == (1.5, 0.4, 0.7, pytest.approx(0.5, abs=1e-12), 0.25)  # cos 60 deg = 0.5
+
+
+def test_the_direction_of_motion_is_the_unit_velocity_or_zero_when_standing():
+    from sfmnn.world.social import motion_direction
+
+    ex, ey = motion_direction(jnp.array([3.0, 0.0, 0.0, 2e-6, 5e-7]), jnp.array([-4.0, 0.0, 2.0, 0.0, 0.0]))
+    np.testing.assert_allclose(ex, [0.6, 0.0, 0.0, 1.0, 0.0], rtol=1e-6)
+    np.testing.assert_allclose(ey, [-0.8, 0.0, 1.0, 0.0, 0.0], rtol=1e-6)
+
+
+def test_the_field_of_view_s_edge_and_a_walker_too_slow_to_face_anywhere():
+    """phi = 0: only a neighbour straight ahead is seen (the edge is in view); phi = 180: even one straight
+    behind; a direction shorter than sqrt(0.5) is a standing walker's (sees all round)."""
+    d = 0.8
+    full = HM.V0 / HM.sigma * math.exp(-d / HM.sigma)  # standing neighbour: closed form above
+    r = jnp.array([-d, 0.0])  # b straight ahead of a facing +x
+    narrow, wide = AnisotropicRepulsion(phi_deg=0.0, c=0.5), AnisotropicRepulsion(phi_deg=180.0, c=0.5)
+    np.testing.assert_allclose(anisotropic_repulsion_m_s2(r, jnp.zeros(2), jnp.array([1.0, 0.0]), narrow), [-full, 0.0], rtol=1e-5)
+    np.testing.assert_allclose(anisotropic_repulsion_m_s2(-r, jnp.zeros(2), jnp.array([1.0, 0.0]), wide), [full, 0.0], rtol=1e-5)
+    np.testing.assert_allclose(anisotropic_repulsion_m_s2(-r, jnp.zeros(2), jnp.array([0.7, 0.0]), HM), [full, 0.0], rtol=1e-5)
+    np.testing.assert_allclose(anisotropic_repulsion_m_s2(-r, jnp.zeros(2), jnp.array([0.71, 0.0]), HM), [HM.c * full, 0.0],
+                               rtol=1e-5)
+
+
+def test_the_ellipse_is_kept_open_on_the_segment_between_its_foci():
+    from sfmnn.world.social import B_MIN
+
+    s = jnp.array([1.0, 0.0])
+    for x in (0.0, 0.3, 0.5, 1.0):  # on the segment from b now to b after its step: the ellipse is flat there
+        assert float(ellipse_semi_minor_m(jnp.array([x, 0.0]), s)) == pytest.approx(B_MIN, rel=1e-3)
+    f = anisotropic_repulsion_m_s2(jnp.array([0.3, 0.0]), s, jnp.array([0.0, 1.0]), HM)
+    assert np.all(np.isfinite(np.asarray(f)))  # on the segment the two unit vectors cancel: no push along it
+    np.testing.assert_allclose(f, [0.0, 0.0], atol=1e-6)
+
+
+def test_the_contact_friction_matrix_is_k2_overlap_t_t_over_the_mass():
+    """Two bodies touching along the diagonal: t t^T = [[1, -1], [-1, 1]] / 2, so (kxx, kxy, kyy) =
+    k2 g (1, -1, 1) / (2 m); the friction is -K v_a; the acceleration is the one without the matrix."""
+    law = BodyContact()
+    d = 0.5
+    p = jnp.array([[0.0, 0.0], [d / math.sqrt(2), d / math.sqrt(2)]])
+    v = jnp.array([[0.4, -0.3], [0.0, 0.0]])
+    e, mass, radius = jnp.zeros((2, 2)), jnp.array([70.0, 50.0]), jnp.array([0.3, 0.32])
+    others = jnp.asarray(all_neighbours(2))
+    acc, (kxx, kxy, kyy) = social_acceleration_m_s2(p, v, e, others, mass, radius, None, law, with_friction=True)
+    g = 0.62 - d
+    np.testing.assert_allclose(kxx, law.k2 * g / (2 * np.array([70.0, 50.0])), rtol=1e-5)
+    np.testing.assert_allclose(kyy, kxx, rtol=1e-6)
+    np.testing.assert_allclose(kxy, -kxx, rtol=1e-6)
+    np.testing.assert_allclose(acc, social_acceleration_m_s2(p, v, e, others, mass, radius, None, law), rtol=1e-6)
+    still = social_acceleration_m_s2(p, jnp.zeros((2, 2)), e, others, mass, radius, None, law)
+    k0 = np.array([[kxx[0], kxy[0]], [kxy[0], kyy[0]]])
+    np.testing.assert_allclose(acc[0] - still[0], -k0 @ np.asarray(v[0]), rtol=1e-4)  # walker 0 slides, 1 stands
+    # without body contact there is no friction: its matrix is zeros, the acceleration the repulsion's
+    acc, k = social_acceleration_m_s2(p, v, e, others, mass, radius, HM, None, with_friction=True)
+    assert len(k) == 3 and not any(np.asarray(c).any() for c in k) and np.asarray(acc).any()
+    np.testing.assert_allclose(acc, social_acceleration_m_s2(p, v, e, others, mass, radius, HM, None), rtol=1e-6)
+
+
+def test_a_periodic_corridor_pairs_each_two_through_their_nearest_image():
+    """x = 0.1 and 9.8 in a 10 m corridor are 0.3 m apart across the seam, as x = 0.1 and -0.2 are."""
+    from sfmnn.world.neighbours import cell_runs
+
+    v = jnp.array([[1.0, 0.2], [-0.5, 0.1]])
+    e = v / jnp.linalg.norm(v, axis=1, keepdims=True)
+    mass, radius = jnp.array([70.0, 60.0]), jnp.array([0.3, 0.25])
+    others = jnp.asarray(all_neighbours(2))
+    across = social_acceleration_m_s2(jnp.array([[0.1, 1.0], [9.8, 1.2]]), v, e, others, mass, radius, HM, BodyContact(),
+                                      period_x_m=10.0)
+    beside = social_acceleration_m_s2(jnp.array([[0.1, 1.0], [-0.2, 1.2]]), v, e, others, mass, radius, HM, BodyContact())
+    assert float(jnp.abs(beside).max()) > 10.0  # they overlap: pushed hard
+    np.testing.assert_allclose(across, beside, rtol=1e-4)
+    runs = cell_runs(jnp.array([[0.1, 1.0], [9.8, 1.2]]), 2.0, 4)[0]
+    with pytest.raises(ValueError, match="cell runs do not reach across a period"):
+        social_acceleration_m_s2(jnp.array([[0.1, 1.0], [9.8, 1.2]]), v, e, runs, mass, radius, HM, None, period_x_m=10.0)
+
+
+def test_a_switched_off_law_adds_nothing_and_everyone_s_list_is_everyone_else():
+    assert all_neighbours(3).tolist() == [[1, 2], [0, 2], [0, 1]] and all_neighbours(3).dtype == np.int32
+    assert all_neighbours(1).shape == (1, 0) and all_neighbours(0).shape == (0, 0)
+    rng = np.random.default_rng(3)
+    p, v = jnp.asarray(rng.uniform(0, 1.2, (4, 2)), jnp.float32), jnp.asarray(rng.normal(0, 1, (4, 2)), jnp.float32)
+    e = v / jnp.linalg.norm(v, axis=1, keepdims=True)
+    mass, radius = jnp.full(4, 70.0), jnp.full(4, 0.3)
+    others = jnp.asarray(all_neighbours(4))
+    both = social_acceleration_m_s2(p, v, e, others, mass, radius, HM, BodyContact())
+    body = social_acceleration_m_s2(p, v, e, others, mass, radius, AnisotropicRepulsion(V0=0.0), BodyContact())
+    repulsion = social_acceleration_m_s2(p, v, e, others, mass, radius, HM.terms(), None)
+    np.testing.assert_allclose(body + repulsion, both, rtol=1e-4, atol=1e-4)
+    assert np.asarray(body).any() and np.asarray(repulsion).any()
+    # the learned form (RepulsionTerms) is the dataclass law's own numbers
+    np.testing.assert_allclose(repulsion, social_acceleration_m_s2(p, v, e, others, mass, radius, HM, None), rtol=1e-6)
