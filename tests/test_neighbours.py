@@ -124,3 +124,68 @@ def test_the_packed_sort_and_argsort_agree(limit):
     order, sorted_key = _sort_by_key(key, limit)  # 2^10 packs beside 10 bits of index; 2^30 does not
     np.testing.assert_array_equal(order, np.argsort(np.asarray(key), kind="stable"))
     np.testing.assert_array_equal(sorted_key, np.sort(np.asarray(key)))
+
+
+# Mutation testing (docs/reliability.md section 6): the runs themselves, their sizes and their limits, exactly.
+
+def _cell_block(p, cutoff):
+    """Brute force over the cells: each present walker's candidates (the other present walkers in the 3
+    columns x (2 ROWS + 1) rows of cells around its own) and the most walkers one column of that block holds."""
+    from sfmnn.world.neighbours import ROWS
+
+    ok = np.isfinite(p).all(axis=1)
+    cell = np.floor(np.where(ok[:, None], p, 0) / np.array([cutoff, cutoff / ROWS], np.float32)).astype(np.int64)
+    dc, dr = cell[None, :, 0] - cell[:, None, 0], np.abs(cell[None, :, 1] - cell[:, None, 1])
+    block = (np.abs(dc) <= 1) & (dr <= ROWS) & ok[:, None] & ok[None]
+    cands = [set(np.flatnonzero(row & (np.arange(len(p)) != i)).tolist()) for i, row in enumerate(block)]
+    longest = max(int((block & (dc == k)).sum(axis=1).max()) for k in (-1, 0, 1))
+    return cands, longest
+
+
+def test_the_candidates_are_exactly_the_walkers_in_the_cells_around_and_the_longest_run_is_counted():
+    # walkers on cell edges (a 0.25 m lattice, cut-off 1 m) and between them, away from the origin, some absent; one
+    # present walker at the top right corner of the crowd (its right run reaches past the last column) and one at the
+    # bottom left
+    rng = np.random.default_rng(11)
+    lattice = np.stack(np.meshgrid(np.arange(12), np.arange(12)), -1).reshape(-1, 2) * 0.25
+    p = np.concatenate([lattice[rng.choice(144, 60, replace=False)], rng.uniform(0, 3, (60, 2))]) + np.array([-40.0, 17.0])
+    p = np.concatenate([p, [[-36.5, 20.5], [-40.3, 16.6]]]).astype(np.float32)
+    p[rng.choice(120, 25, replace=False), rng.integers(0, 2, 25)] = np.nan
+    cands, most = _cell_block(p, 1.0)
+    runs, longest = cell_runs(jnp.asarray(p), 1.0, 40)
+    assert int(longest) == most and most > 10
+    who, mask = np.asarray(runs.gather(jnp.arange(len(p), dtype=jnp.int32))[0]), np.asarray(runs.mask)
+    assert [set(row[keep].tolist()) for row, keep in zip(who, mask)] == cands
+    assert (mask.sum(axis=1) == [len(c) for c in cands]).all()  # each candidate in exactly one slot
+    near = _brute(p.astype(np.float64), 1.0)
+    assert neighbour_sets(runs, jnp.asarray(p)) == near and all(a <= c for a, c in zip(near, cands))
+
+
+def test_gathered_integers_stay_integers():
+    p = jnp.asarray(np.random.default_rng(12).uniform(0, 2, (9, 2)), jnp.float32)
+    runs, _ = cell_runs(p, 1.0, 9)
+    big = jnp.arange(9, dtype=jnp.int32) + 2**24 + 1  # not a float32
+    who, label = runs.gather(jnp.arange(9, dtype=jnp.int32), big)
+    assert who.dtype == jnp.int32 and label.dtype == jnp.int32
+    np.testing.assert_array_equal(np.asarray(label)[np.asarray(runs.mask)], np.asarray(who)[np.asarray(runs.mask)] + 2**24 + 1)
+
+
+def test_the_largest_crowd_that_fits_is_answered_and_one_cell_more_is_not():
+    # cut-off 1 m: cells 1 m x 0.25 m; the bound on the keys is (x extent + 3) (y extent in cells + 2 ROWS + 2) < 2^30,
+    # here 16384 x 65535 (answered) and 16384 x 65536 (refused); both exact in float32
+    for top, want in ((16381.25, 2), (16381.5, TOO_WIDE)):
+        p = jnp.asarray([[0.0, 0.0], [0.5, 0.0], [16381.0, top], [16380.5, top]], jnp.float32)
+        runs, longest = cell_runs(p, 1.0, 4)
+        assert int(longest) == want
+    assert neighbour_sets(runs, p) == [{1}, {0}, {3}, {2}]
+
+
+def test_the_packed_sort_is_used_only_where_key_and_index_fit_in_an_int32():
+    from sfmnn.world.neighbours import _sort_by_key
+
+    rng = np.random.default_rng(13)
+    for limit in (2**21, 2**22, 2**31 - 1):  # 1000 keys: 10 bits of index; 2^21 keys fit beside them, 2^22 do not
+        key = np.concatenate([rng.integers(0, limit, 998), [limit - 1, limit - 1]]).astype(np.int32)
+        order, sorted_key = _sort_by_key(jnp.asarray(key), limit)
+        np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
+        np.testing.assert_array_equal(sorted_key, np.sort(key))
