@@ -142,18 +142,20 @@ def _cell_block(p, cutoff):
     return cands, longest
 
 
-def test_the_candidates_are_exactly_the_walkers_in_the_cells_around_and_the_longest_run_is_counted():
+@pytest.mark.parametrize("stretch", [(1.0, 1.0), (5.0, 0.15)])
+def test_the_candidates_are_exactly_the_walkers_in_the_cells_around_and_the_longest_run_is_counted(stretch):
     # walkers on cell edges (a 0.25 m lattice, cut-off 1 m) and between them, away from the origin, some absent; one
     # present walker at the top right corner of the crowd (its right run reaches past the last column) and one at the
-    # bottom left
+    # bottom left; the crowd square, or 15 m wide and 0.45 m tall (more columns than rows)
     rng = np.random.default_rng(11)
     lattice = np.stack(np.meshgrid(np.arange(12), np.arange(12)), -1).reshape(-1, 2) * 0.25
-    p = np.concatenate([lattice[rng.choice(144, 60, replace=False)], rng.uniform(0, 3, (60, 2))]) + np.array([-40.0, 17.0])
-    p = np.concatenate([p, [[-36.5, 20.5], [-40.3, 16.6]]]).astype(np.float32)
+    p = np.concatenate([lattice[rng.choice(144, 60, replace=False)], rng.uniform(0, 3, (60, 2))]) * np.array(stretch)
+    p = np.concatenate([p, [np.array([3.5, 3.5]) * stretch, [-0.3, -0.4]]]) + np.array([-40.0, 17.0])
+    p = p.astype(np.float32)
     p[rng.choice(120, 25, replace=False), rng.integers(0, 2, 25)] = np.nan
     cands, most = _cell_block(p, 1.0)
     runs, longest = cell_runs(jnp.asarray(p), 1.0, 40)
-    assert int(longest) == most and most > 10
+    assert int(longest) == most and most > 5
     who, mask = np.asarray(runs.gather(jnp.arange(len(p), dtype=jnp.int32))[0]), np.asarray(runs.mask)
     assert [set(row[keep].tolist()) for row, keep in zip(who, mask)] == cands
     assert (mask.sum(axis=1) == [len(c) for c in cands]).all()  # each candidate in exactly one slot
@@ -173,8 +175,9 @@ def test_gathered_integers_stay_integers():
 def test_the_largest_crowd_that_fits_is_answered_and_one_cell_more_is_not():
     # cut-off 1 m: cells 1 m x 0.25 m; the bound on the keys is (x extent + 3) (y extent in cells + 2 ROWS + 2) < 2^30,
     # here 16384 x 65535 (answered) and 16384 x 65536 (refused); both exact in float32
+    # (1 km east of the origin: the extent is a difference, not a coordinate)
     for top, want in ((16381.25, 2), (16381.5, TOO_WIDE)):
-        p = jnp.asarray([[0.0, 0.0], [0.5, 0.0], [16381.0, top], [16380.5, top]], jnp.float32)
+        p = jnp.asarray([[1000.0, 0.0], [1000.5, 0.0], [17381.0, top], [17380.5, top]], jnp.float32)
         runs, longest = cell_runs(p, 1.0, 4)
         assert int(longest) == want
     assert neighbour_sets(runs, p) == [{1}, {0}, {3}, {2}]
@@ -189,3 +192,21 @@ def test_the_packed_sort_is_used_only_where_key_and_index_fit_in_an_int32():
         order, sorted_key = _sort_by_key(jnp.asarray(key), limit)
         np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
         np.testing.assert_array_equal(sorted_key, np.sort(key))
+
+
+def test_a_tall_narrow_crowd_far_from_the_origin_is_numbered_from_its_own_corner():
+    # 1 m x 10 km, 90 km below the origin: its cells fit an int32 only counted from its own lowest row and column
+    rng = np.random.default_rng(14)
+    p = np.stack([rng.uniform(0, 1, 200), rng.uniform(-1e5, -9e4, 200)], -1)
+    p[1::2] = p[0::2] + rng.normal(0, 0.3, (100, 2))
+    p = p.astype(np.float32)
+    runs, longest = cell_runs(jnp.asarray(p), 1.0, 8)
+    assert int(longest) <= 8
+    assert neighbour_sets(runs, jnp.asarray(p)) == _brute(p.astype(np.float64), 1.0)
+
+
+def test_the_cut_off_keeps_the_positions_dtype():
+    p = jnp.asarray([[0.0, 0.0], [0.5, 0.25], [3.0, 1.0]], jnp.float16)
+    runs, longest = cell_runs(p, 1.0, 4)
+    assert runs.cutoff_m.dtype == jnp.float16 and float(runs.cutoff_m) == 1.0 and int(longest) == 2
+    assert neighbour_sets(runs, p) == [{1}, {0}, set()]

@@ -133,3 +133,21 @@ def test_the_friction_step_solves_the_implicit_velocity():
     want = np.array([0.5, 0.3]) + dt * np.linalg.solve(np.eye(2) + dt * np.array([[kxx, kxy], [kxy, kyy]]), [4.0, -1.5])
     np.testing.assert_allclose(v1[0], want, rtol=1e-5)
     np.testing.assert_allclose(p1[0], np.array([1.0, -2.0]) + dt * want, rtol=1e-5)
+
+
+def test_a_slanted_wall_pushes_along_its_normal_and_rubs_along_it_for_any_batch_shape():
+    """A wall along (0.6, 0.8) through the origin, walkers 0.2 m from it on its left (n = (-0.8, 0.6)):
+    f = (A exp((r - d) / B) + k1 g) n - k2 g (v . t) t, t = (-n_y, n_x); positions batched (2, 3)."""
+    w = WallParams(A=1000.0, B=0.08, r=0.3, k1=1.2e5, k2=2.4e5)
+    wall = jnp.array([[[-60.0, -80.0], [60.0, 80.0]]])
+    n, t = np.array([-0.8, 0.6]), np.array([-0.6, -0.8])
+    along = np.arange(6.0).reshape(2, 3, 1) * np.array([0.6, 0.8])  # 0 .. 5 m along the wall
+    p = along + 0.2 * n
+    v = np.broadcast_to(np.array([1.2, -0.5]), p.shape) * np.arange(1.0, 7.0).reshape(2, 3, 1)
+    f, (kxx, kxy, kyy) = wall_force(jnp.asarray(p), jnp.asarray(v), wall, w, with_friction=True)
+    g = 0.1
+    want = (1000.0 * np.exp(g / 0.08) + 1.2e5 * g) * n - 2.4e5 * g * (v @ t)[..., None] * t
+    assert f.shape == (2, 3, 2) and kxx.shape == (2, 3)
+    np.testing.assert_allclose(f, want, rtol=1e-4)
+    np.testing.assert_allclose(np.stack([kxx, kxy, kyy], -1), np.broadcast_to(2.4e5 * g * np.array([t[0] ** 2, t[0] * t[1], t[1] ** 2]),
+                                                                          (2, 3, 3)), rtol=1e-4)
