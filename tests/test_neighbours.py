@@ -161,6 +161,7 @@ def test_the_candidates_are_exactly_the_walkers_in_the_cells_around_and_the_long
     assert (mask.sum(axis=1) == [len(c) for c in cands]).all()  # each candidate in exactly one slot
     near = _brute(p.astype(np.float64), 1.0)
     assert neighbour_sets(runs, jnp.asarray(p)) == near and all(a <= c for a, c in zip(near, cands))
+    assert all(type(j) is int for s in neighbour_sets(runs, jnp.asarray(p)) for j in s)  # indices, not floats equal to them
 
 
 def test_gathered_integers_stay_integers():
