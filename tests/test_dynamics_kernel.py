@@ -101,7 +101,7 @@ def test_the_compiled_rollout_equals_the_reference(case, frame):
     scale = jnp.float32(1.0)
     rel = w - w[:, -1:]  # the kernel works relative to each last sample
     if case == "net1":
-        got = kernel.rollout_paths(NetSpec(kind, frame=frame), params, rel, None, None, None, None, scale, jnp.float32(DT), 24, 1)
+        got = kernel.compiled_rollout_paths(NetSpec(kind, frame=frame), params, rel, None, None, None, None, scale, jnp.float32(DT), 24, 1)
         ref = rollout(NetSpec(kind, frame=frame), params, w, steps=24)
     else:
         goal = np.array([[4.0, 1.0], [-3.0, 0.5]], np.float32)
@@ -112,10 +112,10 @@ def test_the_compiled_rollout_equals_the_reference(case, frame):
         rel_goal = np.broadcast_to(goal, (8, 2, 2)) - w[:, -1:]
         plan = plan_goal(nav, jnp.asarray(np.broadcast_to(goal, (8, 2, 2))))
         if case == "net2 open":
-            got = kernel.rollout_paths(NetSpec(kind, frame=frame), params, rel, jnp.asarray(rel_goal), None, None, None, scale, jnp.float32(DT), 24, 2)
+            got = kernel.compiled_rollout_paths(NetSpec(kind, frame=frame), params, rel, jnp.asarray(rel_goal), None, None, None, scale, jnp.float32(DT), 24, 2)
         else:
             off = jnp.asarray(w[:, -1])
-            got = kernel.rollout_paths(NetSpec(kind, frame=frame), params, rel, jnp.asarray(rel_goal), off, nav, plan, scale, jnp.float32(DT), 24, 2)
+            got = kernel.compiled_rollout_paths(NetSpec(kind, frame=frame), params, rel, jnp.asarray(rel_goal), off, nav, plan, scale, jnp.float32(DT), 24, 2)
         ref = np.stack([rollout(NetSpec(kind, frame=frame), params, w, steps=24, nav=nav, goal=np.broadcast_to(g, (8, 2))) for g in goal], 1)
         ref = ref.reshape(16, 24, 2)  # pedestrian-major, then goal: the kernel's column order
     got = np.asarray(got).transpose(2, 0, 1)  # (R, steps, 2)

@@ -15,8 +15,9 @@ from sfmnn.errors import InputError
 from sfmnn.learn.model import Model
 from sfmnn.learn.nets import NetSpec, init, velocity_term
 from sfmnn.learn.train_config import History, TrainConfig
-from sfmnn.predict import dynamics_kernel, goals, goals_kernel, histories
+from sfmnn.predict import goals, goals_kernel, histories
 from sfmnn.predict.dynamics import rollout
+from sfmnn.predict.path_prediction import path_chain
 from sfmnn.predict.predictor import Prediction, Predictor
 from sfmnn.predict.state_estimate import TrackingNoise, kalman_weights
 from sfmnn.world.navigation import build_navigator
@@ -321,10 +322,11 @@ def test_output_step_and_horizon(net1):
 def test_varying_numbers_of_pedestrians_share_one_compiled_call(net1):
     net1.predict(walk(1))  # one pedestrian has a bucket of its own (1), 2 .. 8 share one (8)
     net1.predict(walk(3))
-    before = dynamics_kernel.rollout_paths._cache_size()
+    before = path_chain._cache_size()  # net1's one compiled call per bucket
+    assert before > 0
     for n in (1, 2, 5, 7, 8):
         net1.predict(walk(n))
-    assert dynamics_kernel.rollout_paths._cache_size() == before
+    assert path_chain._cache_size() == before
 
 
 @pytest.mark.parametrize("kind", ["net1", "net2", "modes-3"])
@@ -350,9 +352,9 @@ def test_one_pedestrian_alone_is_predicted_as_among_others(kind):
 
 def test_warmup_compiles_the_shape_of_the_loop(net1):
     net1.warmup(20, history=10)
-    before = dynamics_kernel.rollout_paths._cache_size()
+    before = path_chain._cache_size()
     net1.predict(walk(17))  # same bucket (32), horizon and step
-    assert dynamics_kernel.rollout_paths._cache_size() == before
+    assert path_chain._cache_size() == before
 
 
 # ---------------------------------------------------------------------------------------------
