@@ -126,7 +126,7 @@ def test_turning_the_scene_turns_the_ellipses(net1):
     pred = net1.predict(walkers(), dt=0.1)
     hist = net1.histories(walkers(), dt=0.1)
     s0, a0 = turned_prediction(pred, hist, 0.0).ellipses(0.95)
-    np.testing.assert_allclose(s0, pred.ellipses(0.95)[0], rtol=1e-12, equal_nan=True)  # the same covariance as the Predictor's
+    np.testing.assert_allclose(s0, pred.ellipses(0.95)[0], rtol=1e-5, equal_nan=True)  # the Predictor's covariance (float32)
     for a in np.deg2rad([35.0, 90.0, -120.0]):
         s1, a1 = turned_prediction(pred, hist, a).ellipses(0.95)
         np.testing.assert_allclose(s1[:2], s0[:2], rtol=1e-9)
