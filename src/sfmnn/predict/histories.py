@@ -45,6 +45,17 @@ def _fail(message: str):
 
 
 
+def padded_state(hist: PreparedHistories, b: int):
+    """Each pedestrian's estimated state padded to a batch of b for a compiled call: velocity (B, 2)
+    m/s, lag (B,) s, the filter's state_cov (B, 3), float32 (zeros in the padding), and hold (B,) bool,
+    whether it is held where it is (standing, or padding)."""
+    n = hist.origin.shape[0]
+    v0, lag, state_cov = np.zeros((b, 2), np.float32), np.zeros(b, np.float32), np.zeros((b, 3), np.float32)
+    v0[:n], lag[:n], state_cov[:n] = hist.velocity, hist.lag, hist.state_cov
+    hold = np.ones(b, bool)
+    hold[:n] = hist.status >= STILL_
+    return v0, lag, state_cov, hold
+
 def _sample_times(n: int, t: int, dt, times, model_dt: float) -> tuple[np.ndarray, bool]:
     """Time stamps (T,) shared or (N, T) per pedestrian, float64 s, and whether they are shared."""
     if dt is not None and times is not None:

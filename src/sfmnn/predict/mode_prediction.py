@@ -10,7 +10,7 @@ import numpy as np
 
 from sfmnn.learn.modes import BACKTEST, mode_logits
 from sfmnn.predict.dynamics import Interaction, rollout_modes
-from sfmnn.predict.histories import STILL_, PreparedHistories
+from sfmnn.predict.histories import PreparedHistories, padded_state
 from sfmnn.predict.mode_states import filter_inputs
 from sfmnn.predict.prediction import Prediction
 from sfmnn.predict.readout import STATUS_NAMES, read_out
@@ -30,11 +30,8 @@ def predict_modes(predictor, hist: PreparedHistories, b: int, steps: int, H: int
     one compiled call per bucket (`mode_chain`); here only the padding and the float64 shift to each
     origin (float32 keeps metres around a pedestrian, not 1e6 m coordinates)."""
     n, k = hist.origin.shape[0], predictor.spec.modes
-    hold = hist.status >= STILL_  # standing: held at its estimated position, no direction shown
-    v0, lag, state_cov = np.zeros((b, 2), np.float32), np.zeros(b, np.float32), np.zeros((b, 3), np.float32)
-    v0[:n], lag[:n], state_cov[:n] = hist.velocity, hist.lag, hist.state_cov
-    held = np.ones(b, bool)
-    held[:n] = hold
+    v0, lag, state_cov, held = padded_state(hist, b)
+    hold = held[:n]  # standing: held at its estimated position, no direction shown
     samples = np.zeros((b, MODE_OBS, 2), np.float32)
     samples[:n] = hist.grid.transpose(1, 0, 2)  # at MODE_OBS_DT, NaN before the first sample
     rel, cov, logp, order = mode_chain(predictor.spec, predictor._params, v0, samples, lag, held, state_cov, steps, H, float(step), every,

@@ -11,7 +11,7 @@ import numpy as np
 
 from sfmnn.predict.dynamics import Interaction
 from sfmnn.predict.dynamics_kernel import COMPILER_OPTIONS, rollout_paths
-from sfmnn.predict.histories import STILL_, PreparedHistories
+from sfmnn.predict.histories import PreparedHistories, padded_state
 from sfmnn.predict.prediction import Prediction
 from sfmnn.predict.readout import STATUS_NAMES, read_out
 from sfmnn.predict.uncertainty import MotionNoise, covariance_components
@@ -22,15 +22,11 @@ def predict_path(predictor, hist: PreparedHistories, b: int, steps: int, H: int,
     """A Net1 Prediction (`Predictor.predict` without goals or site, `predictor`): each pedestrian's
     path from its window (reacting to inter, an Interaction over the b padded pedestrians) and its
     covariance, one `path_chain` call (halves: the Predictor's way to run a big open-space batch as
-    two halves side by side, `predictor._halves`); here only the padding and the float64 shift to each
+    two halves side by side: sfmnn.predict.predictor's `_in_halves`); here only the padding and the float64 shift to each
     origin (float32 keeps metres around a pedestrian, not 1e6 m coordinates)."""
     n = hist.origin.shape[0]
-    window = np.zeros((b,) + hist.window.shape[1:], np.float32)
-    window[:n] = hist.window
-    v0, lag, state_cov = np.zeros((b, 2), np.float32), np.zeros(b, np.float32), np.zeros((b, 3), np.float32)
-    v0[:n], lag[:n], state_cov[:n] = hist.velocity, hist.lag, hist.state_cov
-    hold = np.ones(b, bool)
-    hold[:n] = hist.status >= STILL_  # standing: held at its estimated position
+    window = predictor._padded_window(hist, b)
+    v0, lag, state_cov, hold = padded_state(hist, b)
     args = (predictor.spec, predictor._params, predictor._scale, predictor._dt)
     static = dict(steps=steps, H=H, step=float(step), every=every, dt=float(predictor.dt), motion_noise=predictor.motion_noise)
     if inter is None:
